@@ -1,0 +1,24 @@
+//! Meshing: validated planar polygons in, a conforming mesh of patches out.
+//!
+//! Owns the geometry of the discretisation and nothing else: it does no I/O and knows no colour.
+//! A [`Polygon`] is checked once in its constructor (finite, simple, planar, non-degenerate);
+//! everything downstream assumes those properties. [`mesh_surfaces`] subdivides every surface
+//! uniformly into patches no longer than `max_edge` — structured grids for single convex quads,
+//! longest-edge bisection (Rivara 1984) for everything else — so that patches of one surface
+//! share vertices and the mesh has no T-junctions inside a surface.
+//!
+//! Key design decision: a [`Patch`] is the unit of the linear system (row `i` of F is patch `i`),
+//! and a mesh vertex is shared only by patches of one surface whose normals lie within the crease
+//! angle. Per-vertex values are then a plain area-weighted average over
+//! [`Mesh::patches_around`], never across surfaces or creases. Hierarchical radiosity
+//! (Hanrahan et al. 1991) will give each patch a quadtree of elements below it; patch ids,
+//! the vertex array and the adjacency stay as they are.
+
+mod mesh;
+mod polygon;
+mod subdivide;
+
+pub use mesh::{
+    mesh_surfaces, Mesh, MeshError, MeshOptions, Patch, PatchId, SurfaceFaces, SurfaceId,
+};
+pub use polygon::{Polygon, PolygonError, PLANARITY_TOLERANCE};

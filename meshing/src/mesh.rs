@@ -1,0 +1,186 @@
+//! The patch mesh: vertices, patches and vertex-to-patch adjacency.
+
+use glam::DVec3;
+
+use crate::polygon::Polygon;
+
+/// Index of a patch: row `i` of the form-factor matrix, entry `i` of the solution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct PatchId(pub u32);
+
+/// Index of a surface in the order the scene lists them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SurfaceId(pub u32);
+
+/// A planar convex patch: a triangle or a quad, counter-clockwise seen from its front.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Patch {
+    /// Corner vertex indices into [`Mesh::vertices`]; the first `corner_count` are used.
+    pub corners: [u32; 4],
+    /// 3 (triangle) or 4 (quad).
+    pub corner_count: u8,
+    /// The surface this patch subdivides.
+    pub surface: SurfaceId,
+    /// Area in scene units squared.
+    pub area: f64,
+    /// Area centroid.
+    pub centroid: DVec3,
+    /// Unit front normal (right-hand rule over the corners).
+    pub normal: DVec3,
+}
+
+impl Patch {
+    /// The used corner indices.
+    pub fn corners(&self) -> &[u32] {
+        &self.corners[..self.corner_count as usize]
+    }
+
+    /// The patch as a fan of triangles `(c0, c1, c2)`, `(c0, c2, c3)`, counter-clockwise.
+    pub fn triangles(&self) -> impl Iterator<Item = [u32; 3]> + '_ {
+        let c = self.corners;
+        (1..self.corner_count as usize - 1).map(move |k| [c[0], c[k], c[k + 1]])
+    }
+}
+
+/// The faces of one scene surface (one JSON `polygon`, or all faces of an OBJ group).
+#[derive(Clone, Debug)]
+pub struct SurfaceFaces {
+    /// Validated planar faces; faces that share vertex positions are meshed conformingly.
+    pub faces: Vec<Polygon>,
+}
+
+/// Parameters of [`mesh_surfaces`].
+#[derive(Clone, Copy, Debug)]
+pub struct MeshOptions {
+    /// Longest allowed patch edge, in scene units; must be finite and > 0.
+    pub max_edge: f64,
+    /// Faces of one surface meeting at a dihedral angle above this (degrees) do not share
+    /// vertices, so per-vertex values are never averaged across the crease.
+    pub crease_angle_deg: f64,
+    /// Upper bound on the patch count, checked on an estimate before any allocation.
+    pub max_patches: usize,
+}
+
+impl Default for MeshOptions {
+    fn default() -> Self {
+        MeshOptions {
+            max_edge: f64::INFINITY,
+            crease_angle_deg: 30.0,
+            max_patches: 2_000_000,
+        }
+    }
+}
+
+/// Why a mesh could not be made.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    /// `max_edge` is zero, negative or not finite.
+    #[error("max_edge must be a finite length > 0, got {max_edge}")]
+    InvalidMaxEdge { max_edge: f64 },
+    /// The requested subdivision would exceed the patch budget.
+    #[error(
+        "max_edge {max_edge} would make about {estimated} patches, over the budget of {budget} \
+         (raise --max-patches or max_edge)"
+    )]
+    TooManyPatches {
+        max_edge: f64,
+        estimated: u64,
+        budget: usize,
+    },
+}
+
+/// A conforming patch mesh of all surfaces of a scene.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    /// Vertex positions; a vertex belongs to exactly one surface and one smoothing group.
+    pub vertices: Vec<DVec3>,
+    /// The patches, grouped by surface in scene order.
+    pub patches: Vec<Patch>,
+    /// For each surface, the range of its patches in `patches`.
+    pub surface_patches: Vec<std::ops::Range<u32>>,
+    /// CSR offsets of the vertex-to-patch adjacency (`vertices.len() + 1` entries).
+    vertex_patch_offsets: Vec<u32>,
+    /// CSR column indices of the vertex-to-patch adjacency.
+    vertex_patch_indices: Vec<u32>,
+}
+
+impl Mesh {
+    /// Assembles a mesh and its vertex-to-patch adjacency.
+    pub fn new(
+        vertices: Vec<DVec3>,
+        patches: Vec<Patch>,
+        surface_patches: Vec<std::ops::Range<u32>>,
+    ) -> Mesh {
+        let mut counts = vec![0u32; vertices.len() + 1];
+        for p in &patches {
+            for &c in p.corners() {
+                counts[c as usize + 1] += 1;
+            }
+        }
+        for i in 1..counts.len() {
+            counts[i] += counts[i - 1];
+        }
+        let mut fill = counts.clone();
+        let mut indices = vec![0u32; *counts.last().unwrap_or(&0) as usize];
+        for (pi, p) in patches.iter().enumerate() {
+            for &c in p.corners() {
+                indices[fill[c as usize] as usize] = pi as u32;
+                fill[c as usize] += 1;
+            }
+        }
+        Mesh {
+            vertices,
+            patches,
+            surface_patches,
+            vertex_patch_offsets: counts,
+            vertex_patch_indices: indices,
+        }
+    }
+
+    /// The patches that have vertex `v` as a corner, in increasing order.
+    pub fn patches_around(&self, v: u32) -> &[u32] {
+        let a = self.vertex_patch_offsets[v as usize] as usize;
+        let b = self.vertex_patch_offsets[v as usize + 1] as usize;
+        &self.vertex_patch_indices[a..b]
+    }
+
+    /// Per-vertex values: the area-weighted average of `patch_values` over the patches around
+    /// each vertex (which never straddle surfaces or creases). A vertex with no patch gets 0.
+    pub fn vertex_average<const K: usize>(&self, patch_values: &[[f64; K]]) -> Vec<[f64; K]> {
+        assert_eq!(patch_values.len(), self.patches.len());
+        (0..self.vertices.len() as u32)
+            .map(|v| {
+                let mut acc = [0.0; K];
+                let mut w = 0.0;
+                for &p in self.patches_around(v) {
+                    let a = self.patches[p as usize].area;
+                    w += a;
+                    for k in 0..K {
+                        acc[k] += a * patch_values[p as usize][k];
+                    }
+                }
+                if w > 0.0 {
+                    for x in &mut acc {
+                        *x /= w;
+                    }
+                }
+                acc
+            })
+            .collect()
+    }
+
+    /// Total area of all patches.
+    pub fn total_area(&self) -> f64 {
+        self.patches.iter().map(|p| p.area).sum()
+    }
+}
+
+/// Meshes every surface into patches no longer than `options.max_edge`.
+///
+/// # Errors
+/// [`MeshError::InvalidMaxEdge`] for a non-positive or non-finite `max_edge`;
+/// [`MeshError::TooManyPatches`] when the estimate exceeds `options.max_patches` (checked
+/// before allocating).
+pub fn mesh_surfaces(surfaces: &[SurfaceFaces], options: &MeshOptions) -> Result<Mesh, MeshError> {
+    crate::subdivide::mesh_surfaces(surfaces, options)
+}

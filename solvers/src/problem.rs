@@ -1,0 +1,172 @@
+//! The radiosity problem, its solution, and the solver interface.
+
+use crate::operator::FormFactorOperator;
+
+/// `B_i = E_i + rho_i sum_j F_ij B_j` per channel, with patch areas for reciprocity
+/// (`A_i F_ij = A_j F_ji`) and power bookkeeping.
+pub struct Problem<'a> {
+    /// The form factors F.
+    pub operator: &'a dyn FormFactorOperator,
+    /// Diffuse reflectance per patch and channel, each in [0, 1).
+    pub reflectance: &'a [[f64; 3]],
+    /// Emitted radiant exitance per patch and channel, W/m^2, each >= 0.
+    pub emission: &'a [[f64; 3]],
+    /// Patch areas, > 0.
+    pub area: &'a [f64],
+}
+
+/// Why a problem is not well posed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ProblemError {
+    #[error("problem arrays disagree in length: operator {operator}, reflectance {reflectance}, emission {emission}, area {area}")]
+    LengthMismatch {
+        operator: usize,
+        reflectance: usize,
+        emission: usize,
+        area: usize,
+    },
+    #[error("patch {patch}: reflectance {value} is outside [0, 1)")]
+    Reflectance { patch: usize, value: f64 },
+    #[error("patch {patch}: emission {value} is negative or not finite")]
+    Emission { patch: usize, value: f64 },
+    #[error("patch {patch}: area {value} is not a finite positive number")]
+    Area { patch: usize, value: f64 },
+}
+
+impl<'a> Problem<'a> {
+    /// Checks lengths and ranges once; solvers assume a validated problem.
+    ///
+    /// # Errors
+    /// [`ProblemError`] naming the first offending patch.
+    pub fn new(
+        operator: &'a dyn FormFactorOperator,
+        reflectance: &'a [[f64; 3]],
+        emission: &'a [[f64; 3]],
+        area: &'a [f64],
+    ) -> Result<Problem<'a>, ProblemError> {
+        let n = operator.len();
+        if reflectance.len() != n || emission.len() != n || area.len() != n {
+            return Err(ProblemError::LengthMismatch {
+                operator: n,
+                reflectance: reflectance.len(),
+                emission: emission.len(),
+                area: area.len(),
+            });
+        }
+        for i in 0..n {
+            for c in 0..3 {
+                let r = reflectance[i][c];
+                if !(0.0..1.0).contains(&r) {
+                    return Err(ProblemError::Reflectance { patch: i, value: r });
+                }
+                let e = emission[i][c];
+                if !(e >= 0.0 && e.is_finite()) {
+                    return Err(ProblemError::Emission { patch: i, value: e });
+                }
+            }
+            if !(area[i] > 0.0 && area[i].is_finite()) {
+                return Err(ProblemError::Area {
+                    patch: i,
+                    value: area[i],
+                });
+            }
+        }
+        Ok(Problem {
+            operator,
+            reflectance,
+            emission,
+            area,
+        })
+    }
+
+    /// The number of patches.
+    pub fn len(&self) -> usize {
+        self.operator.len()
+    }
+
+    /// Whether there are no patches.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A solved radiosity vector and the evidence of its accuracy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    /// Radiosity per patch and channel, W/m^2.
+    pub radiosity: Vec<[f64; 3]>,
+    /// Sweeps, Krylov iterations, shots, or 1 for a direct solve.
+    pub iterations: usize,
+    /// Final relative residual `max_c ||E - (I - rho F) B||_2 / ||E||_2` (0 when E = 0).
+    pub residual: f64,
+    /// Whether the stopping rule was met (false: stopped at the cap, or by the observer).
+    pub converged: bool,
+    /// The relative residual after each iteration (for convergence plots).
+    pub history: Vec<f64>,
+    /// Human-readable remarks (stagnation, condition estimate, ...), for the report.
+    pub notes: Vec<String>,
+}
+
+/// What an observer tells the solver to do next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Control {
+    Continue,
+    Stop,
+}
+
+/// Push-model progress: the solver calls it after every iteration; it may stop the run.
+pub trait Observer {
+    /// Called after iteration `iteration` (1-based) with the current relative residual
+    /// (for shooting: the unshot fraction of emitted power).
+    fn on_iteration(&mut self, iteration: usize, residual: f64) -> Control;
+}
+
+/// An observer that never stops the run.
+pub struct NoObserver;
+
+impl Observer for NoObserver {
+    fn on_iteration(&mut self, _iteration: usize, _residual: f64) -> Control {
+        Control::Continue
+    }
+}
+
+/// Why a solve failed (not converging within the cap is not a failure).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    #[error("the system is singular to working precision at pivot {pivot}")]
+    Singular { pivot: usize },
+    #[error(
+        "the iteration diverged (relative residual {residual:.3e} after {iteration} iterations)"
+    )]
+    Diverged { iteration: usize, residual: f64 },
+    #[error("non-finite value in the solution at patch {patch}")]
+    NonFinite { patch: usize },
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// A radiosity solver.
+pub trait Solver: Sync {
+    /// Short name, as given on the command line.
+    fn name(&self) -> &'static str;
+
+    /// Solves the problem, reporting progress to `observer`.
+    ///
+    /// # Errors
+    /// [`SolveError`] for singular or non-finite systems and divergence.
+    fn solve_observed(
+        &self,
+        problem: &Problem<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<Solution, SolveError>;
+
+    /// Solves without an observer.
+    ///
+    /// # Errors
+    /// As [`Solver::solve_observed`].
+    fn solve(&self, problem: &Problem<'_>) -> Result<Solution, SolveError> {
+        self.solve_observed(problem, &mut NoObserver)
+    }
+}

@@ -1,0 +1,87 @@
+//! Form factors: rows of F computed by interchangeable methods.
+//!
+//! `F_ij` is the fraction of the power diffusely leaving patch i that arrives at patch j
+//! (front side); `A_i F_ij = A_j F_ji` (reciprocity), `sum_j F_ij <= 1` (= 1 in a closed
+//! scene), `F_ii = 0` for planar patches. Each method is one file implementing
+//! [`FormFactorMethod`]; [`compute_dense`] fills the whole matrix in parallel, and
+//! [`OnDemandRows`] serves rows lazily to solvers that need only one row at a time.
+
+pub mod monte_carlo;
+
+use rayon::prelude::*;
+use solvers::{DenseMatrix, FormFactorOperator};
+
+/// What a method knows about the accuracy of one computed row.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RowEstimate {
+    /// Estimated absolute error of the row's largest entry: a standard error for Monte Carlo,
+    /// a quadrature error bound for the analytic kernel, 0 where the method has no estimate.
+    pub error: f64,
+    /// `sum_j F_ij` as computed.
+    pub row_sum: f64,
+}
+
+/// A method that computes one row of F at a time. Rows must not depend on the order or the
+/// thread in which they are computed.
+pub trait FormFactorMethod: Sync {
+    /// Short name, as given on the command line.
+    fn name(&self) -> &'static str;
+
+    /// The number of patches n.
+    fn len(&self) -> usize;
+
+    /// Computes row i of F into `out` (length n, zeroed by the caller).
+    fn row(&self, i: usize, out: &mut [f64]) -> RowEstimate;
+}
+
+/// Computes every row of F in parallel into a dense matrix, calling `progress(rows_done)`
+/// now and then (from any thread).
+pub fn compute_dense(
+    method: &dyn FormFactorMethod,
+    progress: &(dyn Fn(usize) + Sync),
+) -> (DenseMatrix, Vec<RowEstimate>) {
+    let n = method.len();
+    let mut matrix = DenseMatrix::zeros(n);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let estimates: Vec<RowEstimate> = matrix
+        .rows_mut()
+        .enumerate()
+        .par_bridge()
+        .map(|(i, row)| {
+            let e = method.row(i, row);
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if d % 64 == 0 || d == n {
+                progress(d);
+            }
+            (i, e)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![RowEstimate::default(); n], |mut v, (i, e)| {
+            v[i] = e;
+            v
+        });
+    (matrix, estimates)
+}
+
+/// Rows of F computed on demand from a method: O(n) memory, for progressive shooting.
+pub struct OnDemandRows<'a> {
+    method: &'a dyn FormFactorMethod,
+}
+
+impl<'a> OnDemandRows<'a> {
+    pub fn new(method: &'a dyn FormFactorMethod) -> Self {
+        OnDemandRows { method }
+    }
+}
+
+impl FormFactorOperator for OnDemandRows<'_> {
+    fn len(&self) -> usize {
+        self.method.len()
+    }
+
+    fn row_into(&self, i: usize, out: &mut [f64]) {
+        out.fill(0.0);
+        self.method.row(i, out);
+    }
+}

@@ -1,0 +1,18 @@
+//! radiosity: finite-element lighting.
+//!
+//! The pipeline, as data: [`scene`] (JSON or OBJ in, validated surfaces out) →
+//! [`meshing`] (patches) → [`trace`] (a BVH over the patches) → [`form_factor`] (rows of F by
+//! Monte Carlo ray casting, the hemicube or the analytic kernel) → [`solvers`] (B from
+//! `(I - diag(rho) F) B = E`) → [`export`] (per-vertex radiosity to PLY/glTF, the JSON report).
+//! [`pipeline`] strings the stages together; the binary is a thin CLI over it.
+
+pub mod color;
+pub mod export;
+pub mod form_factor;
+pub mod pipeline;
+pub mod sampling;
+pub mod scene;
+pub mod trace;
+
+pub use meshing;
+pub use solvers;

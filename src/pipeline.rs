@@ -1,0 +1,1 @@
+//! The pipeline: scene → mesh → BVH → form factors → solve → outputs.

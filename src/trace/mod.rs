@@ -1,0 +1,1 @@
+//! Geometry and rays: triangles, a BVH, closest-hit and any-hit queries.
