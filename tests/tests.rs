@@ -1,1 +1,23 @@
+//! The integration tests: one binary, one module per concern.
 
+// Shared helpers: building scenes and running the pipeline in a temporary directory.
+mod common;
+
+// Scene files: every error in the README's list exits cleanly with a message naming the culprit.
+mod scene_errors;
+// Meshing of real scenes: conformity, areas, creases.
+mod meshing;
+// Ray queries: watertightness on closed meshes, agreement of closest-hit and any-hit.
+mod trace;
+// Closed cube: B = E / (1 - rho) per channel, from JSON and from OBJ.
+mod closed_cube;
+// The Cornell box: against an independent reference, and energy balance.
+mod cornell;
+// Form factors against closed forms (Howell's catalog), reciprocity, closure, occlusion.
+mod form_factors;
+// Solvers agree with each other and survive the hard cases.
+mod solvers;
+// Exports read back by independent readers.
+mod export;
+// The command line: outputs, exit codes, no partial files.
+mod cli;
