@@ -1,1 +1,168 @@
-//! Monte Carlo ray casting form factors.
+//! Monte Carlo ray-casting form factors.
+//!
+//! `F_ij = (1/A_i) ∫_{A_i} ∫_Ω (cos θ / π) V(x, ω → j) dω dA` is estimated by casting `N` rays from
+//! stratified points on patch i in cosine-weighted directions (pdf cos θ / π, so every ray carries
+//! weight 1/N); a ray whose closest hit is the front of patch j adds 1/N to `F_ij`. This is the
+//! ray-casting estimator of Malley (1988) and of Wallace et al. (1989) in its shooting form.
+//!
+//! Error: each entry is a binomial proportion, standard error `sqrt(F_ij (1 - F_ij) / N)`;
+//! [`RowEstimate::error`] reports the largest over the row. A closed, watertight scene gives
+//! row sums of exactly 1 (every ray hits something), so uniform enclosures are solved exactly.
+//! Rays that reach the back side of a patch are absorbed there (the back is black) and rays that
+//! leave the scene escape; both are counted in [`MonteCarloRowStats`].
+//!
+//! | parameter        | meaning                              | default | effect                           |
+//! |------------------|--------------------------------------|---------|----------------------------------|
+//! | `rays_per_patch` | rays cast from each patch (N)        | 1024    | error ∝ N^-1/2, time ∝ N         |
+//! | `seed`           | seed of the per-patch random streams | 1       | reproducible bits for any threads |
+//!
+//! Points: the patch's unit square of stratum coordinates is split across its fan triangles by
+//! area and warped with the square-root map, so `k x k` position strata stay strata of equal area;
+//! directions come from a second `k x k` grid of strata, permuted (a Latin-style pairing), which
+//! stratifies both the position and the direction marginals (Shirley 1991).
+
+use glam::{DVec2, DVec3};
+
+use super::{FormFactorMethod, RowEstimate};
+use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
+use crate::trace::{offset_ray_origin, Ray, TraceMesh};
+use meshing::Mesh;
+
+/// Parameters of [`MonteCarlo`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonteCarloParams {
+    /// Rays cast from each patch.
+    pub rays_per_patch: usize,
+    /// Seed of the per-patch random streams.
+    pub seed: u64,
+}
+
+impl Default for MonteCarloParams {
+    fn default() -> Self {
+        MonteCarloParams { rays_per_patch: 1024, seed: 1 }
+    }
+}
+
+/// Where the rays of one row went.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MonteCarloRowStats {
+    /// Rays that hit the front of another patch.
+    pub front_hits: u64,
+    /// Rays absorbed by the back side of a patch (a sign of wrong winding in a closed scene).
+    pub back_hits: u64,
+    /// Rays that left the scene.
+    pub escaped: u64,
+}
+
+/// Monte Carlo ray-casting form factors over a traced mesh.
+pub struct MonteCarlo<'a> {
+    mesh: &'a Mesh,
+    trace: &'a TraceMesh,
+    params: MonteCarloParams,
+}
+
+impl<'a> MonteCarlo<'a> {
+    /// A method over `mesh`, tracing rays in `trace` (built from the same mesh).
+    pub fn new(mesh: &'a Mesh, trace: &'a TraceMesh, params: MonteCarloParams) -> Self {
+        MonteCarlo { mesh, trace, params: MonteCarloParams { rays_per_patch: params.rays_per_patch.max(1), ..params } }
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> MonteCarloParams {
+        self.params
+    }
+
+    /// Computes row i into `out` (zeroed by the caller) and says where the rays went.
+    pub fn row_with_stats(&self, i: usize, out: &mut [f64]) -> (RowEstimate, MonteCarloRowStats) {
+        let n_rays = self.params.rays_per_patch;
+        let patch = &self.mesh.patches[i];
+        let v = &self.mesh.vertices;
+        let tris: Vec<[DVec3; 3]> =
+            patch.triangles().map(|t| [v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]]).collect();
+        let areas: Vec<f64> = tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).collect();
+        let total: f64 = areas.iter().sum();
+        let normal = patch.normal;
+        let (tangent, bitangent) = orthonormal_basis(normal);
+        let mut rng = Pcg32::new(self.params.seed, i as u64);
+
+        // k x k strata for positions, a permuted k x k grid for directions; the remainder random.
+        let k = (n_rays as f64).sqrt().floor() as usize;
+        let strata = k * k;
+        let mut perm: Vec<u32> = (0..strata as u32).collect();
+        for s in (1..strata).rev() {
+            let r = rng.below(s as u32 + 1) as usize;
+            perm.swap(s, r);
+        }
+        let weight = 1.0 / n_rays as f64;
+        let mut stats = MonteCarloRowStats::default();
+        let mut counts = vec![0u32; out.len()];
+        for r in 0..n_rays {
+            let (up, ud) = if r < strata {
+                let d = perm[r] as usize;
+                (
+                    DVec2::new(((r % k) as f64 + rng.next_f64()) / k as f64, ((r / k) as f64 + rng.next_f64()) / k as f64),
+                    DVec2::new(((d % k) as f64 + rng.next_f64()) / k as f64, ((d / k) as f64 + rng.next_f64()) / k as f64),
+                )
+            } else {
+                (DVec2::new(rng.next_f64(), rng.next_f64()), DVec2::new(rng.next_f64(), rng.next_f64()))
+            };
+            let origin = point_on_fan(&tris, &areas, total, up);
+            let local = cosine_hemisphere(ud);
+            let dir = (tangent * local.x + bitangent * local.y + normal * local.z).normalize();
+            let ray = Ray { origin: offset_ray_origin(origin, normal), dir };
+            match self.trace.closest_hit(&ray, 0.0, f64::INFINITY) {
+                Some(hit) => {
+                    let j = self.trace.patch_of(hit.prim) as usize;
+                    if j == i {
+                        // Only reachable through rounding on a planar patch: treat as absorbed.
+                        stats.back_hits += 1;
+                    } else if hit.front {
+                        counts[j] += 1;
+                        stats.front_hits += 1;
+                    } else {
+                        stats.back_hits += 1;
+                    }
+                }
+                None => stats.escaped += 1,
+            }
+        }
+        let mut max_se: f64 = 0.0;
+        for (o, &c) in out.iter_mut().zip(&counts) {
+            if c > 0 {
+                let f = c as f64 * weight;
+                *o = f;
+                max_se = max_se.max((f * (1.0 - f) * weight).sqrt());
+            }
+        }
+        let row_sum = stats.front_hits as f64 * weight;
+        (RowEstimate { error: max_se, row_sum }, stats)
+    }
+}
+
+/// A point on a fan of triangles from stratum coordinates `u` in [0,1)^2: `u.x` picks the
+/// triangle by area and is rescaled into it, so equal-area strata stay equal-area.
+fn point_on_fan(tris: &[[DVec3; 3]], areas: &[f64], total: f64, u: DVec2) -> DVec3 {
+    let mut x = u.x * total;
+    let mut k = 0;
+    while k + 1 < tris.len() && x >= areas[k] {
+        x -= areas[k];
+        k += 1;
+    }
+    let ux = (x / areas[k]).clamp(0.0, 1.0 - f64::EPSILON);
+    let t = &tris[k];
+    uniform_triangle(DVec2::new(ux, u.y), t[0], t[1], t[2])
+}
+
+impl FormFactorMethod for MonteCarlo<'_> {
+    fn name(&self) -> &'static str {
+        "montecarlo"
+    }
+
+    fn len(&self) -> usize {
+        self.mesh.patches.len()
+    }
+
+    fn row(&self, i: usize, out: &mut [f64]) -> RowEstimate {
+        self.row_with_stats(i, out).0
+    }
+}
