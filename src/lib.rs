@@ -10,6 +10,7 @@ pub mod color;
 pub mod export;
 pub mod form_factor;
 pub mod pipeline;
+pub mod reference;
 pub mod sampling;
 pub mod scene;
 pub mod trace;
