@@ -9,11 +9,37 @@
 //! Key design decision: the operator is row access, not a stored matrix (as faer's `LinOp`),
 //! so progressive shooting runs in O(n) memory on rows computed on demand, while dense
 //! solvers ask the operator for its stored matrix when it has one.
+//!
+//! Methods, one file each: [`lu`] (direct, production path), [`jacobi`] and [`gauss_seidel`]
+//! (gathering sweeps, optional SOR), [`shooting`] (progressive refinement), [`krylov`]
+//! (CG on the symmetric form, BiCGStab otherwise); [`sparse`] is a thresholded CSR operator.
 
+pub mod bench;
+pub mod gauss_seidel;
+pub mod jacobi;
+mod kind;
+pub mod krylov;
+pub mod lu;
 mod operator;
 mod problem;
+mod reciprocity;
+pub mod shooting;
+pub mod sparse;
+mod util;
 
+pub use bench::{bench_solvers, BenchRow};
+pub use gauss_seidel::GaussSeidelSolver;
+pub use jacobi::JacobiSolver;
+pub use kind::{SolverKind, SolverOptions, UnknownSolver};
+pub use krylov::{KrylovMethod, KrylovSolver};
+pub use lu::{LuFactorization, LuFactors, LuSolver};
 pub use operator::{DenseMatrix, FormFactorOperator};
 pub use problem::{
     Control, NoObserver, Observer, Problem, ProblemError, Solution, SolveError, Solver,
 };
+pub use reciprocity::{enforce_reciprocity, reciprocity_deviation, ReciprocityReport};
+pub use shooting::{Shooter, ShootingReport, ShootingSolver};
+pub use sparse::CsrOperator;
+
+#[cfg(test)]
+mod tests;

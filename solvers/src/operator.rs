@@ -19,6 +19,14 @@ pub trait FormFactorOperator: Sync {
         None
     }
 
+    /// The diagonal entry `F_ii` (zero for planar patches). The default calls
+    /// [`Self::row_into`].
+    fn diagonal(&self, i: usize) -> f64 {
+        let mut row = vec![0.0; self.len()];
+        self.row_into(i, &mut row);
+        row[i]
+    }
+
     /// `sum_j F_ij x_j` for three channels at once. The default calls [`Self::row_into`].
     fn gather(&self, i: usize, x: &[[f64; 3]]) -> [f64; 3] {
         let mut row = vec![0.0; self.len()];
@@ -105,6 +113,10 @@ impl FormFactorOperator for DenseMatrix {
 
     fn as_dense(&self) -> Option<&DenseMatrix> {
         Some(self)
+    }
+
+    fn diagonal(&self, i: usize) -> f64 {
+        self.get(i, i)
     }
 
     fn gather(&self, i: usize, x: &[[f64; 3]]) -> [f64; 3] {

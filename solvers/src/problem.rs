@@ -105,6 +105,9 @@ pub struct Solution {
     pub history: Vec<f64>,
     /// Human-readable remarks (stagnation, condition estimate, ...), for the report.
     pub notes: Vec<String>,
+    /// Wall-clock time of the solve, measured by the solver itself (setup, factorization and
+    /// the final residual check included).
+    pub elapsed: std::time::Duration,
 }
 
 /// What an observer tells the solver to do next.
@@ -143,6 +146,14 @@ pub enum SolveError {
     Diverged { iteration: usize, residual: f64 },
     #[error("non-finite value in the solution at patch {patch}")]
     NonFinite { patch: usize },
+    #[error("non-finite form factor F[{row}][{column}]")]
+    NonFiniteFormFactor { row: usize, column: usize },
+    #[error("solver option {option} = {value} is invalid: {expected}")]
+    InvalidOption {
+        option: &'static str,
+        value: String,
+        expected: &'static str,
+    },
     #[error("{0}")]
     Unsupported(String),
 }

@@ -1,0 +1,161 @@
+//! Gauss-Seidel iteration (gathering) with optional successive over-relaxation (SOR).
+//!
+//! In place, in patch order: `g_i = (E_i + rho_i sum_{j != i} F_ij B_j) / (1 - rho_i F_ii)`,
+//! `B_i <- B_i + omega (g_i - B_i)` (Cohen & Greenberg 1985; Young 1971 for SOR). Converges for
+//! `0 < omega < 2` when `I - rho F` is diagonally dominant (always, for `rho < 1` and row sums
+//! `<= 1`); about twice as fast as Jacobi per sweep on enclosures. Sequential by nature.
+//! Each sweep reads row i once for all three channels and also accumulates
+//! `sum_{j<i} F_ij dB_j` (this sweep's changes), which gives the exact residual of the iterate
+//! the sweep started from; the solver returns that iterate, so the reported residual is the
+//! true one of the returned vector, at the price of one sweep.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `tolerance` | stop when `max_c ||r_c|| / ||E_c|| <= tolerance` | 1e-6 | error ~ tolerance * kappa |
+//! | `max_iterations` | sweep cap | 10 000 | time; `converged = false` at the cap |
+//! | `omega` | relaxation factor, in (0, 2) | 1 (plain Gauss-Seidel) | > 1 can cut sweeps, or slow down |
+//! | `stagnation_window` | sweeps without a new smallest residual before giving up | 100 | |
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::problem::{Observer, Problem, Solution, SolveError, Solver};
+use crate::util::{
+    channel_norms, check_operator_finite, check_tolerance, relative, Monitor, Rgb, Verdict,
+};
+
+/// Gauss-Seidel / SOR sweeps with a relative-residual stopping rule.
+#[derive(Clone, Copy, Debug)]
+pub struct GaussSeidelSolver {
+    /// Relative residual to reach.
+    pub tolerance: f64,
+    /// Sweep cap.
+    pub max_iterations: usize,
+    /// Relaxation factor in (0, 2); 1 is plain Gauss-Seidel.
+    pub omega: f64,
+    /// Sweeps without a new smallest residual before reporting stagnation.
+    pub stagnation_window: usize,
+}
+
+impl Default for GaussSeidelSolver {
+    fn default() -> Self {
+        GaussSeidelSolver {
+            tolerance: 1e-6,
+            max_iterations: 10_000,
+            omega: 1.0,
+            stagnation_window: 100,
+        }
+    }
+}
+
+/// Sums over one row: `(sum_j F_ij B_j, sum_{j<i} F_ij dB_j)`, three channels each.
+#[inline]
+fn row_sums(row: &[f64], i: usize, b: &[Rgb], db: &[Rgb]) -> (Rgb, Rgb) {
+    let (lo, hi) = row.split_at(i);
+    let mut s = [0.0; 3];
+    let mut d = [0.0; 3];
+    for ((f, bj), dj) in lo.iter().zip(&b[..i]).zip(&db[..i]) {
+        s[0] += f * bj[0];
+        s[1] += f * bj[1];
+        s[2] += f * bj[2];
+        d[0] += f * dj[0];
+        d[1] += f * dj[1];
+        d[2] += f * dj[2];
+    }
+    for (f, bj) in hi.iter().zip(&b[i..]) {
+        s[0] += f * bj[0];
+        s[1] += f * bj[1];
+        s[2] += f * bj[2];
+    }
+    (s, d)
+}
+
+impl Solver for GaussSeidelSolver {
+    fn name(&self) -> &'static str {
+        "gauss-seidel"
+    }
+
+    fn solve_observed(
+        &self,
+        problem: &Problem<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<Solution, SolveError> {
+        let start = Instant::now();
+        check_tolerance(self.tolerance)?;
+        if !(self.omega > 0.0 && self.omega < 2.0) {
+            return Err(SolveError::InvalidOption {
+                option: "omega",
+                value: self.omega.to_string(),
+                expected: "a relaxation factor in (0, 2)",
+            });
+        }
+        check_operator_finite(problem)?;
+        let n = problem.len();
+        let op = problem.operator;
+        let dense = op.as_dense();
+        let e_norm = channel_norms(problem.emission);
+        let diag: Vec<f64> = (0..n).into_par_iter().map(|i| op.diagonal(i)).collect();
+        let mut b: Vec<Rgb> = problem.emission.to_vec();
+        let mut b_start = b.clone();
+        let mut db: Vec<Rgb> = vec![[0.0; 3]; n];
+        let mut row = if dense.is_some() {
+            Vec::new()
+        } else {
+            vec![0.0; n]
+        };
+        let mut r: Vec<Rgb> = vec![[0.0; 3]; n];
+        let omega = self.omega;
+        let mut monitor = Monitor::new(
+            self.tolerance,
+            self.max_iterations,
+            self.stagnation_window,
+            observer,
+        );
+        let mut k = 0;
+        let verdict = loop {
+            b_start.copy_from_slice(&b);
+            for i in 0..n {
+                let f: &[f64] = match dense {
+                    Some(m) => m.row(i),
+                    None => {
+                        op.row_into(i, &mut row);
+                        &row
+                    }
+                };
+                let (s, d) = row_sums(f, i, &b, &db);
+                let rho = problem.reflectance[i];
+                let e = problem.emission[i];
+                let mut change = [0.0; 3];
+                for c in 0..3 {
+                    // b[i] is still the sweep's starting value here.
+                    r[i][c] = e[c] - b[i][c] + rho[c] * (s[c] - d[c]);
+                    let g = (e[c] + rho[c] * (s[c] - diag[i] * b[i][c])) / (1.0 - rho[c] * diag[i]);
+                    change[c] = omega * (g - b[i][c]);
+                    b[i][c] += change[c];
+                }
+                db[i] = change;
+            }
+            let residual = relative(channel_norms(&r), e_norm);
+            let verdict = monitor.record(k, residual)?;
+            if verdict != Verdict::Continue {
+                break verdict;
+            }
+            k += 1;
+        };
+        let mut notes = vec![format!(
+            "gauss-seidel (omega = {omega}): {k} sweeps (+1 to measure the final residual)"
+        )];
+        notes.extend(monitor.note(verdict, k, "sweep"));
+        let history = monitor.history;
+        Ok(Solution {
+            radiosity: b_start,
+            iterations: k,
+            residual: *history.last().unwrap_or(&0.0),
+            converged: verdict == Verdict::Converged,
+            history,
+            notes,
+            elapsed: start.elapsed(),
+        })
+    }
+}

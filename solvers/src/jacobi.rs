@@ -1,0 +1,116 @@
+//! Jacobi iteration (gathering): every patch gathers from the previous iterate.
+//!
+//! `B_i <- (E_i + rho_i sum_{j != i} F_ij B_j) / (1 - rho_i F_ii)` for all i at once (Cohen &
+//! Wallace 1993, ch. 5); the error contracts by about `rho F`'s spectral radius per sweep, so
+//! `ln(10) / -ln(rho)` sweeps per decade in a closed enclosure of uniform reflectance (229 at
+//! rho = 0.99). Rows are processed in parallel, each row's dot product sequential: the same bits
+//! for any thread count. Each sweep reads every row once for all three channels, and measures
+//! the exact residual of the iterate it starts from (`r = B_new - B` before the diagonal
+//! correction); the solver returns that iterate, so the reported residual is the true one of
+//! the returned vector, at the price of one sweep.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `tolerance` | stop when `max_c ||r_c|| / ||E_c|| <= tolerance` | 1e-6 | error ~ tolerance * kappa |
+//! | `max_iterations` | sweep cap | 10 000 | time; `converged = false` at the cap |
+//! | `stagnation_window` | sweeps without a new smallest residual before giving up | 100 | |
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::problem::{Observer, Problem, Solution, SolveError, Solver};
+use crate::util::Verdict;
+use crate::util::{channel_norms, check_operator_finite, check_tolerance, relative, Monitor, Rgb};
+
+/// Parallel Jacobi sweeps with a relative-residual stopping rule.
+#[derive(Clone, Copy, Debug)]
+pub struct JacobiSolver {
+    /// Relative residual to reach.
+    pub tolerance: f64,
+    /// Sweep cap.
+    pub max_iterations: usize,
+    /// Sweeps without a new smallest residual before reporting stagnation.
+    pub stagnation_window: usize,
+}
+
+impl Default for JacobiSolver {
+    fn default() -> Self {
+        JacobiSolver {
+            tolerance: 1e-6,
+            max_iterations: 10_000,
+            stagnation_window: 100,
+        }
+    }
+}
+
+impl Solver for JacobiSolver {
+    fn name(&self) -> &'static str {
+        "jacobi"
+    }
+
+    fn solve_observed(
+        &self,
+        problem: &Problem<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<Solution, SolveError> {
+        let start = Instant::now();
+        check_tolerance(self.tolerance)?;
+        check_operator_finite(problem)?;
+        let n = problem.len();
+        let op = problem.operator;
+        let e_norm = channel_norms(problem.emission);
+        let diag: Vec<f64> = (0..n).into_par_iter().map(|i| op.diagonal(i)).collect();
+        let mut b: Vec<Rgb> = problem.emission.to_vec();
+        let mut monitor = Monitor::new(
+            self.tolerance,
+            self.max_iterations,
+            self.stagnation_window,
+            observer,
+        );
+        let mut k = 0;
+        let verdict = loop {
+            // One pass: the residual of b and the next iterate.
+            let sweep: Vec<(Rgb, Rgb)> = (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    let s = op.gather(i, &b);
+                    let rho = problem.reflectance[i];
+                    let e = problem.emission[i];
+                    let mut r = [0.0; 3];
+                    let mut next = [0.0; 3];
+                    for c in 0..3 {
+                        r[c] = e[c] - b[i][c] + rho[c] * s[c];
+                        next[c] =
+                            (e[c] + rho[c] * (s[c] - diag[i] * b[i][c])) / (1.0 - rho[c] * diag[i]);
+                    }
+                    (r, next)
+                })
+                .collect();
+            let r: Vec<Rgb> = sweep.iter().map(|x| x.0).collect();
+            let residual = relative(channel_norms(&r), e_norm);
+            let verdict = monitor.record(k, residual)?;
+            if verdict != Verdict::Continue {
+                break verdict;
+            }
+            for (bi, x) in b.iter_mut().zip(&sweep) {
+                *bi = x.1;
+            }
+            k += 1;
+        };
+        let mut notes = vec![format!(
+            "jacobi: {k} sweeps (+1 to measure the final residual)"
+        )];
+        notes.extend(monitor.note(verdict, k, "sweep"));
+        let history = monitor.history;
+        Ok(Solution {
+            radiosity: b,
+            iterations: k,
+            residual: *history.last().unwrap_or(&0.0),
+            converged: verdict == Verdict::Converged,
+            history,
+            notes,
+            elapsed: start.elapsed(),
+        })
+    }
+}

@@ -1,0 +1,485 @@
+//! Progressive refinement (shooting; Cohen, Chen, Wallace & Greenberg 1988), a Southwell
+//! iteration on power.
+//!
+//! Repeatedly shoot the patch with the largest unshot power `sum_c |dB_i| A_i`: every patch j
+//! receives `dB_j += rho_j F_ij (A_i / A_j) dB_i` (reciprocity turns row i of F into column i),
+//! so only one row is needed per shot, requested on demand: memory O(n), no matrix. When the
+//! operator is a stored dense matrix that is not reciprocal to rounding, column i is read
+//! instead, so the solver solves exactly the system the other solvers solve. Invariant:
+//! `B = E + rho F (B - dB)`, hence the residual is `rho F dB`, bounded by the unshot power.
+//! Energy bookkeeping (public, [`ShootingReport`]) holds after every shot to rounding:
+//! `emitted = absorbed + escaped + unshot`, with absorbed `= sum (1 - rho_j)` received power and
+//! escaped `=` shot power times `(1 - row sum)` (open scenes).
+//! The ambient term (Cohen et al. 1988) `rho_i R sum_j dB_j A_j / sum A`,
+//! `R = 1 / (1 - area-weighted mean rho)`, brightens intermediate images only
+//! ([`Shooter::display_radiosity`]); it never enters B. Overshooting (Feda & Purgathofer 1992)
+//! shoots `dB_i + max(0, rho_i sum_{j != i} F_ij dB_j)`, the part that would come back, leaving a
+//! negative unshot radiosity at i; it cuts the number of shots for high reflectance.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `tolerance` | stop when unshot power / emitted power `<= tolerance` | 1e-6 | error ~ tolerance / (1 - rho) |
+//! | `max_shots` | shot cap (0: 10 000 n) | 0 | time; `converged = false` at the cap |
+//! | `cache_bytes` | LRU cache of rows, bytes | 0 (none) | time only, when rows are expensive |
+//! | `overshoot` | Feda & Purgathofer overshooting | false | fewer shots at high rho |
+//! | `true_residual` | compute the true residual at the end (n row gathers) | true | one sweep of time |
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use crate::problem::{Control, Observer, Problem, Solution, SolveError, Solver};
+use crate::reciprocity::reciprocity_deviation;
+use crate::util::{check_finite, check_operator_finite, check_tolerance, true_residual, Rgb};
+
+/// Relative reciprocity deviation below which the dense matrix's rows are used.
+const RECIPROCAL: f64 = 1e-9;
+
+/// Power totals of a shooting run, per channel (W), and the row cache's statistics.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ShootingReport {
+    /// Shots so far.
+    pub shots: usize,
+    /// `sum_i E_i A_i`.
+    pub emitted: Rgb,
+    /// Received power not reflected, `sum (1 - rho_j)` received.
+    pub absorbed: Rgb,
+    /// Shot power that left the scene, `sum` shot power times `(1 - row sum)`.
+    pub escaped: Rgb,
+    /// `sum_i dB_i A_i` (negative contributions from overshooting included).
+    pub unshot: Rgb,
+    /// `sum_i sum_c |dB_ic| A_i / sum_i sum_c E_ic A_i` (0 without emission).
+    pub unshot_fraction: f64,
+    /// Rows served from the cache.
+    pub cache_hits: usize,
+    /// Rows requested from the operator.
+    pub cache_misses: usize,
+    /// Largest number of bytes the cache held.
+    pub cache_peak_bytes: usize,
+}
+
+impl ShootingReport {
+    /// `max_c |emitted - absorbed - escaped - unshot|` relative to the total emitted power.
+    pub fn balance_error(&self) -> f64 {
+        let total: f64 = self.emitted.iter().sum();
+        let worst = (0..3)
+            .map(|c| (self.emitted[c] - self.absorbed[c] - self.escaped[c] - self.unshot[c]).abs())
+            .fold(0.0, f64::max);
+        if total > 0.0 {
+            worst / total
+        } else {
+            worst
+        }
+    }
+}
+
+/// A least-recently-used cache of operator rows within a byte budget.
+struct RowCache {
+    capacity: usize,
+    clock: u64,
+    rows: HashMap<usize, (u64, Vec<f64>)>,
+}
+
+impl RowCache {
+    fn new(bytes: usize, n: usize) -> RowCache {
+        RowCache {
+            capacity: bytes / (8 * n.max(1)),
+            clock: 0,
+            rows: HashMap::new(),
+        }
+    }
+
+    fn bytes(&self, n: usize) -> usize {
+        self.rows.len() * 8 * n
+    }
+}
+
+/// Which entries carry the shot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Transfer {
+    /// Row i and reciprocity (any operator).
+    Rows,
+    /// Column i of a stored dense matrix (non-reciprocal F).
+    Columns,
+}
+
+/// A progressive-refinement run, one shot at a time (for intermediate display and
+/// bookkeeping checks); [`ShootingSolver`] drives it to a tolerance.
+pub struct Shooter<'p> {
+    problem: &'p Problem<'p>,
+    b: Vec<Rgb>,
+    db: Vec<Rgb>,
+    row: Vec<f64>,
+    cache: RowCache,
+    overshoot: bool,
+    transfer: Transfer,
+    emitted_total: f64,
+    mean_rho: Rgb,
+    area_total: f64,
+    report: ShootingReport,
+    next: Option<usize>,
+}
+
+impl<'p> Shooter<'p> {
+    /// Starts with `B = dB = E`.
+    ///
+    /// # Errors
+    /// [`SolveError::NonFiniteFormFactor`] for a stored matrix with a NaN or infinite entry.
+    pub fn new(
+        problem: &'p Problem<'p>,
+        cache_bytes: usize,
+        overshoot: bool,
+    ) -> Result<Shooter<'p>, SolveError> {
+        check_operator_finite(problem)?;
+        let n = problem.len();
+        let transfer = match problem.operator.as_dense() {
+            Some(m) if reciprocity_deviation(m, problem.area) > RECIPROCAL => Transfer::Columns,
+            _ => Transfer::Rows,
+        };
+        let area_total: f64 = problem.area.iter().sum();
+        let mut emitted = [0.0; 3];
+        let mut mean_rho = [0.0; 3];
+        for i in 0..n {
+            for c in 0..3 {
+                emitted[c] += problem.emission[i][c] * problem.area[i];
+                mean_rho[c] += problem.reflectance[i][c] * problem.area[i];
+            }
+        }
+        if area_total > 0.0 {
+            mean_rho = mean_rho.map(|r| r / area_total);
+        }
+        let mut shooter = Shooter {
+            problem,
+            b: problem.emission.to_vec(),
+            db: problem.emission.to_vec(),
+            row: if transfer == Transfer::Rows {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            },
+            cache: RowCache::new(cache_bytes, n),
+            overshoot,
+            transfer,
+            emitted_total: emitted.iter().sum(),
+            mean_rho,
+            area_total,
+            report: ShootingReport {
+                emitted,
+                ..ShootingReport::default()
+            },
+            next: None,
+        };
+        shooter.scan();
+        Ok(shooter)
+    }
+
+    /// Recomputes the unshot totals and the next patch to shoot (O(n)).
+    fn scan(&mut self) {
+        let area = self.problem.area;
+        let mut unshot = [0.0; 3];
+        let mut abs_total = 0.0;
+        let mut best = (None, 0.0);
+        for (i, d) in self.db.iter().enumerate() {
+            let power = (d[0].abs() + d[1].abs() + d[2].abs()) * area[i];
+            for c in 0..3 {
+                unshot[c] += d[c] * area[i];
+            }
+            abs_total += power;
+            if power > best.1 {
+                best = (Some(i), power);
+            }
+        }
+        self.report.unshot = unshot;
+        self.report.unshot_fraction = if self.emitted_total > 0.0 {
+            abs_total / self.emitted_total
+        } else {
+            0.0
+        };
+        self.next = best.0;
+    }
+
+    /// Loads row i into `self.row` (through the cache when it has room).
+    fn load_row(&mut self, i: usize) {
+        let n = self.problem.len();
+        let cache = &mut self.cache;
+        cache.clock += 1;
+        if let Some((used, row)) = cache.rows.get_mut(&i) {
+            *used = cache.clock;
+            self.row.copy_from_slice(row);
+            self.report.cache_hits += 1;
+            return;
+        }
+        self.report.cache_misses += 1;
+        self.problem.operator.row_into(i, &mut self.row);
+        if cache.capacity == 0 {
+            return;
+        }
+        if cache.rows.len() >= cache.capacity {
+            if let Some(&oldest) = cache.rows.iter().min_by_key(|(_, v)| v.0).map(|(k, _)| k) {
+                if let Some((_, recycled)) = cache.rows.remove(&oldest) {
+                    let mut recycled = recycled;
+                    recycled.copy_from_slice(&self.row);
+                    cache.rows.insert(i, (cache.clock, recycled));
+                }
+            }
+        } else {
+            cache.rows.insert(i, (cache.clock, self.row.clone()));
+        }
+        self.report.cache_peak_bytes = self.report.cache_peak_bytes.max(cache.bytes(n));
+    }
+
+    /// Shoots the patch with the largest unshot power; `Ok(false)` when nothing is left.
+    ///
+    /// # Errors
+    /// [`SolveError::NonFiniteFormFactor`] when a requested row holds a NaN or infinity,
+    /// [`SolveError::Diverged`] when the unshot power exceeds `1e3` times the emitted power.
+    pub fn step(&mut self) -> Result<bool, SolveError> {
+        let Some(i) = self.next else {
+            return Ok(false);
+        };
+        let p = self.problem;
+        let n = p.len();
+        let a_i = p.area[i];
+        let mut shot = self.db[i];
+        // t_j: power arriving at j per unit radiosity shot from i.
+        let dense = p.operator.as_dense();
+        if self.transfer == Transfer::Rows {
+            self.load_row(i);
+            if let Some(j) = self.row.iter().position(|v| !v.is_finite()) {
+                return Err(SolveError::NonFiniteFormFactor { row: i, column: j });
+            }
+        }
+        let t = |s: &Self, j: usize| -> f64 {
+            match (s.transfer, dense) {
+                (Transfer::Columns, Some(m)) => p.area[j] * m.get(j, i),
+                _ => a_i * s.row[j],
+            }
+        };
+        if self.overshoot {
+            let mut back = [0.0; 3];
+            for j in 0..n {
+                if j != i {
+                    // Radiosity i would gather from j's unshot: F_ij dB_j = t_ji / A_i ...
+                    // in row form F_ij is the row itself; in column form it is read directly.
+                    let f_ij = match (self.transfer, dense) {
+                        (Transfer::Columns, Some(m)) => m.get(i, j),
+                        _ => self.row[j],
+                    };
+                    for c in 0..3 {
+                        back[c] += f_ij * self.db[j][c];
+                    }
+                }
+            }
+            for c in 0..3 {
+                shot[c] += (p.reflectance[i][c] * back[c]).max(0.0);
+            }
+        }
+        for c in 0..3 {
+            self.db[i][c] -= shot[c];
+        }
+        let mut arrived_total = [0.0; 3];
+        for j in 0..n {
+            let tj = t(self, j);
+            if tj == 0.0 {
+                continue;
+            }
+            let rho = p.reflectance[j];
+            for c in 0..3 {
+                let arrived = tj * shot[c];
+                arrived_total[c] += arrived;
+                let reflected = rho[c] * arrived / p.area[j];
+                self.b[j][c] += reflected;
+                self.db[j][c] += reflected;
+                self.report.absorbed[c] += (1.0 - rho[c]) * arrived;
+            }
+        }
+        for c in 0..3 {
+            self.report.escaped[c] += shot[c] * a_i - arrived_total[c];
+        }
+        self.report.shots += 1;
+        self.scan();
+        let f = self.report.unshot_fraction;
+        if !f.is_finite() || f > 1e3 {
+            return Err(SolveError::Diverged {
+                iteration: self.report.shots,
+                residual: f,
+            });
+        }
+        Ok(true)
+    }
+
+    /// Radiosity received so far (no ambient term).
+    pub fn radiosity(&self) -> &[Rgb] {
+        &self.b
+    }
+
+    /// Unshot radiosity per patch.
+    pub fn unshot(&self) -> &[Rgb] {
+        &self.db
+    }
+
+    /// The ambient radiosity `R sum_j dB_j A_j / sum A` per channel (Cohen et al. 1988).
+    pub fn ambient(&self) -> Rgb {
+        std::array::from_fn(|c| {
+            if self.area_total > 0.0 {
+                self.report.unshot[c] / self.area_total / (1.0 - self.mean_rho[c])
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// `B_i + rho_i ambient`, for intermediate display only.
+    pub fn display_radiosity(&self) -> Vec<Rgb> {
+        let amb = self.ambient();
+        self.b
+            .iter()
+            .zip(self.problem.reflectance)
+            .map(|(b, r)| std::array::from_fn(|c| b[c] + r[c] * amb[c]))
+            .collect()
+    }
+
+    /// The power totals so far.
+    pub fn report(&self) -> &ShootingReport {
+        &self.report
+    }
+
+    /// Unshot power over emitted power.
+    pub fn unshot_fraction(&self) -> f64 {
+        self.report.unshot_fraction
+    }
+
+    /// Bytes of working memory besides the operator: B, dB, one row, the cache.
+    pub fn working_bytes(&self) -> usize {
+        let n = self.problem.len();
+        2 * n * 24 + self.row.len() * 8 + self.cache.bytes(n)
+    }
+
+    /// Whether rows and reciprocity (true) or the dense matrix's columns carry the shots.
+    pub fn uses_rows(&self) -> bool {
+        self.transfer == Transfer::Rows
+    }
+}
+
+/// Progressive refinement to a tolerance on the unshot power fraction.
+#[derive(Clone, Copy, Debug)]
+pub struct ShootingSolver {
+    /// Unshot power / emitted power to reach.
+    pub tolerance: f64,
+    /// Shot cap (0: 10 000 n).
+    pub max_shots: usize,
+    /// Byte budget of the LRU row cache (0: no cache).
+    pub cache_bytes: usize,
+    /// Feda & Purgathofer overshooting.
+    pub overshoot: bool,
+    /// Compute the true residual of the result (one gather per patch).
+    pub true_residual: bool,
+}
+
+impl Default for ShootingSolver {
+    fn default() -> Self {
+        ShootingSolver {
+            tolerance: 1e-6,
+            max_shots: 0,
+            cache_bytes: 0,
+            overshoot: false,
+            true_residual: true,
+        }
+    }
+}
+
+impl ShootingSolver {
+    /// Runs to the tolerance and returns the solution with the power totals.
+    ///
+    /// # Errors
+    /// As [`Shooter::step`]; [`SolveError::InvalidOption`] for a bad tolerance.
+    pub fn solve_with_report(
+        &self,
+        problem: &Problem<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<(Solution, ShootingReport), SolveError> {
+        let start = Instant::now();
+        check_tolerance(self.tolerance)?;
+        let n = problem.len();
+        let cap = if self.max_shots == 0 {
+            10_000usize.saturating_mul(n)
+        } else {
+            self.max_shots
+        };
+        let mut shooter = Shooter::new(problem, self.cache_bytes, self.overshoot)?;
+        let mut history = Vec::new();
+        let mut stopped = false;
+        while shooter.unshot_fraction() > self.tolerance && shooter.report.shots < cap {
+            if !shooter.step()? {
+                break;
+            }
+            let f = shooter.unshot_fraction();
+            history.push(f);
+            if observer.on_iteration(shooter.report.shots, f) == Control::Stop {
+                stopped = true;
+                break;
+            }
+        }
+        let converged = shooter.unshot_fraction() <= self.tolerance;
+        let report = shooter.report.clone();
+        let mut notes = vec![format!(
+            "shooting: {} shots ({:.2} per patch), unshot fraction {:.3e}, {}",
+            report.shots,
+            report.shots as f64 / n.max(1) as f64,
+            report.unshot_fraction,
+            if shooter.uses_rows() {
+                "rows on demand with reciprocity"
+            } else {
+                "columns of the stored matrix (F is not reciprocal)"
+            }
+        )];
+        if self.cache_bytes > 0 {
+            notes.push(format!(
+                "row cache: {} hits, {} misses, peak {} bytes of {}",
+                report.cache_hits, report.cache_misses, report.cache_peak_bytes, self.cache_bytes
+            ));
+        }
+        if !converged {
+            notes.push(if stopped {
+                "stopped by the observer".to_string()
+            } else {
+                format!("not converged: shot cap {cap} reached")
+            });
+        }
+        let radiosity = shooter.b;
+        check_finite(&radiosity)?;
+        let residual = if self.true_residual {
+            true_residual(problem, &radiosity)
+        } else {
+            notes.push(
+                "true residual not computed (residual reports the unshot fraction)".to_string(),
+            );
+            report.unshot_fraction
+        };
+        Ok((
+            Solution {
+                radiosity,
+                iterations: report.shots,
+                residual,
+                converged,
+                history,
+                notes,
+                elapsed: start.elapsed(),
+            },
+            report,
+        ))
+    }
+}
+
+impl Solver for ShootingSolver {
+    fn name(&self) -> &'static str {
+        "shooting"
+    }
+
+    fn solve_observed(
+        &self,
+        problem: &Problem<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<Solution, SolveError> {
+        self.solve_with_report(problem, observer).map(|(s, _)| s)
+    }
+}

@@ -1,0 +1,132 @@
+//! A compressed-sparse-row form-factor operator built from a dense matrix by dropping small
+//! entries.
+//!
+//! Entries with `|F_ij| < threshold` are dropped (sprs CSR storage, 12 bytes per kept entry
+//! plus 8 per row). Dropping lowers row sums: the energy that would have gone to the dropped
+//! patches escapes instead, so the error in B is at most about
+//! `rho max_i (dropped row mass) / (1 - rho) * max B`; [`CsrOperator::max_dropped_row_mass`]
+//! reports the first factor.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `threshold` | drop `|F_ij| < threshold` | (caller) | memory and time vs. the error above |
+
+use sprs::{CsMat, TriMat};
+
+use crate::operator::{DenseMatrix, FormFactorOperator};
+
+/// Form factors in CSR form.
+#[derive(Clone, Debug)]
+pub struct CsrOperator {
+    matrix: CsMat<f64>,
+    dropped: usize,
+    max_dropped_row_mass: f64,
+}
+
+impl CsrOperator {
+    /// Keeps the entries of `dense` with `|F_ij| >= threshold` (`threshold = 0` keeps all
+    /// non-zeros).
+    pub fn from_dense(dense: &DenseMatrix, threshold: f64) -> CsrOperator {
+        let n = dense.len();
+        let mut tri = TriMat::new((n, n));
+        let mut dropped = 0;
+        let mut max_dropped_row_mass = 0.0f64;
+        for i in 0..n {
+            let mut mass = 0.0;
+            for (j, &f) in dense.row(i).iter().enumerate() {
+                if f == 0.0 {
+                    continue;
+                }
+                if f.abs() >= threshold {
+                    tri.add_triplet(i, j, f);
+                } else {
+                    dropped += 1;
+                    mass += f.abs();
+                }
+            }
+            max_dropped_row_mass = max_dropped_row_mass.max(mass);
+        }
+        CsrOperator {
+            matrix: tri.to_csr(),
+            dropped,
+            max_dropped_row_mass,
+        }
+    }
+
+    /// Stored non-zeros.
+    pub fn nnz(&self) -> usize {
+        self.matrix.nnz()
+    }
+
+    /// Non-zero entries dropped by the threshold.
+    pub fn dropped(&self) -> usize {
+        self.dropped
+    }
+
+    /// `max_i sum_{j dropped} |F_ij|`.
+    pub fn max_dropped_row_mass(&self) -> f64 {
+        self.max_dropped_row_mass
+    }
+
+    /// Bytes held: values, column indices and row pointers.
+    pub fn bytes(&self) -> usize {
+        let idx = std::mem::size_of::<usize>();
+        self.nnz() * (8 + idx) + (self.matrix.rows() + 1) * idx
+    }
+}
+
+impl FormFactorOperator for CsrOperator {
+    fn len(&self) -> usize {
+        self.matrix.rows()
+    }
+
+    fn row_into(&self, i: usize, out: &mut [f64]) {
+        out.fill(0.0);
+        if let Some(row) = self.matrix.outer_view(i) {
+            for (j, &f) in row.iter() {
+                out[j] = f;
+            }
+        }
+    }
+
+    fn diagonal(&self, i: usize) -> f64 {
+        self.matrix.get(i, i).copied().unwrap_or(0.0)
+    }
+
+    fn gather(&self, i: usize, x: &[[f64; 3]]) -> [f64; 3] {
+        let mut acc = [0.0; 3];
+        if let Some(row) = self.matrix.outer_view(i) {
+            for (j, &f) in row.iter() {
+                for c in 0..3 {
+                    acc[c] += f * x[j][c];
+                }
+            }
+        }
+        acc
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn threshold_drops_small_entries_and_rows_match_the_kept_part() {
+        let dense =
+            DenseMatrix::from_row_major(3, vec![0.0, 0.5, 1e-6, 0.2, 0.0, 0.3, 0.4, 1e-9, 0.1]);
+        let csr = CsrOperator::from_dense(&dense, 1e-5);
+        assert_eq!(csr.nnz(), 5);
+        assert_eq!(csr.dropped(), 2);
+        assert!((csr.max_dropped_row_mass() - 1e-6).abs() < 1e-20);
+        let mut row = vec![9.0; 3];
+        csr.row_into(2, &mut row);
+        assert_eq!(row, vec![0.4, 0.0, 0.1]);
+        assert_eq!(csr.diagonal(2), 0.1);
+        let x = [[1.0, 2.0, 3.0], [10.0, 20.0, 30.0], [100.0, 200.0, 300.0]];
+        let g = csr.gather(0, &x);
+        assert_eq!(g, [5.0, 10.0, 15.0], "row 0 keeps only F_01 = 0.5");
+        assert_eq!(csr.bytes(), 5 * 16 + 4 * 8);
+        let all = CsrOperator::from_dense(&dense, 0.0);
+        assert_eq!((all.nnz(), all.dropped()), (7, 0));
+    }
+}

@@ -1,0 +1,385 @@
+//! Cross-solver tests: agreement on seeded random systems and the hard cases.
+
+use crate::bench::{
+    random_areas, random_nonreciprocal, random_reciprocal, uniform_enclosure, SplitMix64,
+};
+use crate::{
+    DenseMatrix, FormFactorOperator, LuSolver, Problem, ShootingSolver, Solution, SolveError,
+    Solver, SolverKind, SolverOptions,
+};
+
+type Rgb = [f64; 3];
+
+/// An owned system to build problems from.
+pub(crate) struct System {
+    pub f: DenseMatrix,
+    pub rho: Vec<Rgb>,
+    pub e: Vec<Rgb>,
+    pub area: Vec<f64>,
+}
+
+impl System {
+    pub fn problem(&self) -> Problem<'_> {
+        Problem::new(&self.f, &self.rho, &self.e, &self.area).expect("valid test problem")
+    }
+}
+
+/// Random reflectance in [0, rho_max) and emission with about a third of patches emitting
+/// (at least patch 0).
+pub(crate) fn random_system(f: DenseMatrix, area: Vec<f64>, rho_max: f64, seed: u64) -> System {
+    let n = area.len();
+    let mut rng = SplitMix64::new(seed ^ 0xabcdef);
+    let rho = (0..n)
+        .map(|_| std::array::from_fn(|_| rho_max * rng.next_f64()))
+        .collect();
+    let e = (0..n)
+        .map(|i| {
+            if i == 0 || rng.next_f64() < 0.33 {
+                std::array::from_fn(|_| 0.1 + rng.next_f64())
+            } else {
+                [0.0; 3]
+            }
+        })
+        .collect();
+    System { f, rho, e, area }
+}
+
+/// `max_c ||x_c - y_c|| / ||y_c||` (absolute where `y_c = 0`).
+pub(crate) fn rel_diff(x: &[Rgb], y: &[Rgb]) -> f64 {
+    (0..3)
+        .map(|c| {
+            let d: f64 = x.iter().zip(y).map(|(a, b)| (a[c] - b[c]).powi(2)).sum();
+            let s: f64 = y.iter().map(|b| b[c] * b[c]).sum();
+            if s > 0.0 {
+                (d / s).sqrt()
+            } else {
+                d.sqrt()
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+fn tight(kind: SolverKind) -> Box<dyn Solver> {
+    kind.build(&SolverOptions {
+        tolerance: if kind == SolverKind::Shooting {
+            1e-13
+        } else {
+            1e-12
+        },
+        max_iterations: 100_000,
+        stagnation_window: 1000,
+        ..SolverOptions::default()
+    })
+}
+
+fn check_all_agree(sys: &System, label: &str) {
+    let p = sys.problem();
+    let reference = LuSolver::default().solve(&p).expect("lu");
+    assert!(
+        reference.residual < 1e-13,
+        "{label}: lu residual {}",
+        reference.residual
+    );
+    for kind in SolverKind::ALL {
+        let s: Solution = tight(kind)
+            .solve(&p)
+            .unwrap_or_else(|e| panic!("{label}: {kind} failed: {e}"));
+        let d = rel_diff(&s.radiosity, &reference.radiosity);
+        assert!(
+            s.converged && d < 1e-9,
+            "{label}: {kind} differs from LU by {d:.3e} (converged {}, residual {:.3e}, {} iterations, notes {:?})",
+            s.converged,
+            s.residual,
+            s.iterations,
+            s.notes
+        );
+        assert!(
+            s.residual.is_finite() && s.residual <= 1e-11,
+            "{label}: {kind} true residual {:.3e}",
+            s.residual
+        );
+    }
+}
+
+#[test]
+fn all_solvers_agree_on_random_reciprocal_systems() {
+    for (k, &n) in [1usize, 2, 3, 17, 64, 257].iter().enumerate() {
+        let mut rng = SplitMix64::new(100 + k as u64);
+        let area = random_areas(n, 100.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let sys = random_system(f, area, 0.9, k as u64);
+        check_all_agree(&sys, &format!("reciprocal n = {n}"));
+    }
+}
+
+#[test]
+fn all_solvers_agree_on_random_nonreciprocal_systems() {
+    for (k, &n) in [1usize, 2, 3, 17, 64, 257].iter().enumerate() {
+        let mut rng = SplitMix64::new(200 + k as u64);
+        let area = random_areas(n, 10.0, &mut rng);
+        let f = random_nonreciprocal(n, 0.99, &mut rng);
+        let sys = random_system(f, area, 0.9, 50 + k as u64);
+        check_all_agree(&sys, &format!("non-reciprocal n = {n}"));
+    }
+}
+
+#[test]
+fn all_solvers_agree_with_area_ratio_1e6() {
+    let mut rng = SplitMix64::new(7);
+    let area = random_areas(64, 1e6, &mut rng);
+    let f = random_reciprocal(&area, 1.0, &mut rng);
+    let sys = random_system(f, area, 0.9, 7);
+    check_all_agree(&sys, "area ratio 1e6");
+}
+
+#[test]
+fn open_scene_agrees_and_shooting_accounts_for_escaped_power() {
+    let mut rng = SplitMix64::new(8);
+    let area = random_areas(64, 10.0, &mut rng);
+    let f = random_reciprocal(&area, 0.6, &mut rng);
+    let sys = random_system(f, area, 0.9, 8);
+    check_all_agree(&sys, "open scene");
+    let (_, report) = ShootingSolver {
+        tolerance: 1e-12,
+        ..ShootingSolver::default()
+    }
+    .solve_with_report(&sys.problem(), &mut crate::NoObserver)
+    .expect("shooting");
+    let escaped: f64 = report.escaped.iter().sum();
+    let emitted: f64 = report.emitted.iter().sum();
+    assert!(
+        escaped > 0.3 * emitted && report.balance_error() < 1e-12,
+        "open scene: escaped {escaped} of {emitted}, balance error {:.3e}",
+        report.balance_error()
+    );
+}
+
+/// Uniform enclosure with uniform emission: `B = E / (1 - rho)` per channel, exactly.
+fn enclosure_system(n: usize, rho: Rgb, seed: u64) -> System {
+    let mut rng = SplitMix64::new(seed);
+    let area = random_areas(n, 10.0, &mut rng);
+    System {
+        f: uniform_enclosure(&area),
+        rho: vec![rho; n],
+        e: vec![[1.0, 2.0, 3.0]; n],
+        area,
+    }
+}
+
+#[test]
+fn closed_enclosure_at_rho_0999_gives_1000_e() {
+    let sys = enclosure_system(64, [0.999; 3], 9);
+    let p = sys.problem();
+    let exact: Vec<Rgb> = sys.e.iter().map(|e| e.map(|v| v / (1.0 - 0.999))).collect();
+    let lu = LuSolver::default().solve(&p).expect("lu");
+    let d = rel_diff(&lu.radiosity, &exact);
+    assert!(
+        d < 1e-9,
+        "lu at rho = 0.999: error {d:.3e}, notes {:?}",
+        lu.notes
+    );
+    let tol = 1e-6;
+    for kind in [
+        SolverKind::Jacobi,
+        SolverKind::GaussSeidel,
+        SolverKind::Krylov,
+        SolverKind::Shooting,
+    ] {
+        let s = kind
+            .build(&SolverOptions {
+                tolerance: tol,
+                max_iterations: 20_000,
+                max_shots: 2_000_000,
+                ..SolverOptions::default()
+            })
+            .solve(&p)
+            .expect("iterative solve");
+        let d = rel_diff(&s.radiosity, &exact);
+        println!(
+            "rho = 0.999 enclosure n = 64: {kind}: {} iterations, residual {:.2e}, error {d:.2e}, converged {}",
+            s.iterations, s.residual, s.converged
+        );
+        assert!(
+            s.converged,
+            "{kind} did not converge at rho = 0.999: {:?}",
+            s.notes
+        );
+        // Residual tol; kappa ~ 2000, so the error is at most ~2000 tol.
+        assert!(d < 2e3 * tol, "{kind}: error {d:.3e}");
+        if kind == SolverKind::Jacobi {
+            // Error (and residual) contracts by at most rho per sweep.
+            let bound = ((tol / s.history[0]).ln() / 0.999f64.ln()).ceil() as usize + 2;
+            assert!(
+                s.iterations <= bound,
+                "jacobi took {} sweeps, theory bound {bound}",
+                s.iterations
+            );
+        }
+    }
+    // At a cap far too small the answer is a result, not an error.
+    let capped = SolverKind::Jacobi
+        .build(&SolverOptions {
+            max_iterations: 50,
+            ..SolverOptions::default()
+        })
+        .solve(&p)
+        .expect("capped jacobi is a result");
+    assert!(
+        !capped.converged && capped.iterations == 50 && capped.history.len() == 51,
+        "capped: {} iterations, converged {}",
+        capped.iterations,
+        capped.converged
+    );
+}
+
+#[test]
+fn per_channel_reflectance_and_rho_zero() {
+    let sys = enclosure_system(17, [0.9, 0.5, 0.0], 10);
+    let p = sys.problem();
+    let exact: Vec<Rgb> = sys
+        .e
+        .iter()
+        .map(|e| [e[0] / 0.1, e[1] / 0.5, e[2]])
+        .collect();
+    for kind in SolverKind::ALL {
+        let s = tight(kind).solve(&p).expect("solve");
+        let d = rel_diff(&s.radiosity, &exact);
+        assert!(d < 1e-9, "{kind}: per-channel rho error {d:.3e}");
+        // rho = 0: B = E to rounding.
+        for (b, e) in s.radiosity.iter().zip(&sys.e) {
+            assert!(
+                (b[2] - e[2]).abs() <= 1e-15 * e[2],
+                "{kind}: rho = 0 channel {} vs {}",
+                b[2],
+                e[2]
+            );
+        }
+    }
+    let factors = LuSolver::default().factor(&p).expect("factor");
+    assert_eq!(
+        factors.factorizations().len(),
+        3,
+        "three distinct channel reflectances"
+    );
+    let grey = enclosure_system(17, [0.5; 3], 10);
+    let factors = LuSolver::default().factor(&grey.problem()).expect("factor");
+    assert_eq!(
+        factors.factorizations().len(),
+        1,
+        "one factorization for equal channels"
+    );
+}
+
+#[test]
+fn emitter_hidden_from_every_reflector() {
+    // Patch 0 emits but sees nothing and is seen by nothing: B_0 = E_0, all others 0.
+    let mut rng = SplitMix64::new(11);
+    let n = 17;
+    let area = random_areas(n, 10.0, &mut rng);
+    let mut f = random_reciprocal(&area, 1.0, &mut rng);
+    for j in 0..n {
+        f.row_mut(0)[j] = 0.0;
+        f.row_mut(j)[0] = 0.0;
+    }
+    let mut e = vec![[0.0; 3]; n];
+    e[0] = [5.0, 6.0, 7.0];
+    let sys = System {
+        f,
+        rho: vec![[0.8; 3]; n],
+        e,
+        area,
+    };
+    for kind in SolverKind::ALL {
+        let s = tight(kind).solve(&sys.problem()).expect("solve");
+        assert_eq!(s.radiosity[0], [5.0, 6.0, 7.0], "{kind}: hidden emitter");
+        let others = s.radiosity[1..]
+            .iter()
+            .flatten()
+            .map(|v| v.abs())
+            .fold(0.0, f64::max);
+        assert!(others <= 1e-15, "{kind}: others receive {others}");
+    }
+}
+
+#[test]
+fn no_emission_gives_zero_and_converges() {
+    let mut sys = enclosure_system(5, [0.5; 3], 12);
+    sys.e = vec![[0.0; 3]; 5];
+    for kind in SolverKind::ALL {
+        let s = tight(kind).solve(&sys.problem()).expect("solve");
+        assert!(s.converged && s.residual == 0.0, "{kind}: {:?}", s.notes);
+        assert!(s.radiosity.iter().flatten().all(|v| *v == 0.0), "{kind}");
+    }
+}
+
+#[test]
+fn non_finite_and_singular_inputs_are_errors_not_panics() {
+    let mut sys = enclosure_system(6, [0.5; 3], 13);
+    sys.f.row_mut(2)[3] = f64::NAN;
+    for kind in SolverKind::ALL {
+        let r = tight(kind).solve(&sys.problem());
+        assert_eq!(
+            r.err(),
+            Some(SolveError::NonFiniteFormFactor { row: 2, column: 3 }),
+            "{kind} on a NaN form factor"
+        );
+    }
+    // F = 2/n everywhere with rho = 1/2: I - rho F = I - 11^T/n is singular.
+    let n = 8;
+    let singular = System {
+        f: DenseMatrix::from_row_major(n, vec![2.0 / n as f64; n * n]),
+        rho: vec![[0.5; 3]; n],
+        e: vec![[1.0; 3]; n],
+        area: vec![1.0; n],
+    };
+    let p = singular.problem();
+    assert!(
+        matches!(
+            LuSolver::default().solve(&p),
+            Err(SolveError::Singular { .. })
+        ),
+        "lu must report the singular system"
+    );
+    for kind in SolverKind::ALL {
+        match kind.build(&SolverOptions::default()).solve(&p) {
+            Err(_) => {}
+            Ok(s) => assert!(
+                !s.converged,
+                "{kind} claims convergence on a singular system"
+            ),
+        }
+    }
+    // Reflectance 1 is rejected when the problem is built.
+    let rho = vec![[1.0, 0.5, 0.5]; n];
+    assert!(Problem::new(&singular.f, &rho, &singular.e, &singular.area).is_err());
+    // Invalid options.
+    let bad = SolverOptions {
+        omega: 2.0,
+        ..SolverOptions::default()
+    };
+    assert!(matches!(
+        SolverKind::GaussSeidel.build(&bad).solve(&sys.problem()),
+        Err(SolveError::InvalidOption {
+            option: "omega",
+            ..
+        })
+    ));
+    let bad = SolverOptions {
+        tolerance: 0.0,
+        ..SolverOptions::default()
+    };
+    for kind in [SolverKind::Jacobi, SolverKind::Shooting, SolverKind::Krylov] {
+        let fine = enclosure_system(4, [0.5; 3], 1);
+        assert!(
+            matches!(
+                kind.build(&bad).solve(&fine.problem()),
+                Err(SolveError::InvalidOption {
+                    option: "tolerance",
+                    ..
+                })
+            ),
+            "{kind} with tolerance 0"
+        );
+    }
+    let _ = FormFactorOperator::len(&sys.f);
+}

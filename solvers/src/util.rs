@@ -1,0 +1,228 @@
+//! Shared numerics: the true residual of a radiosity vector, channel norms, finiteness.
+//!
+//! The residual `r = E - (I - diag(rho) F) B` is computed row by row (one operator row per
+//! patch, all three channels at once), rows in parallel, each row's sum sequential: the result
+//! does not depend on the thread count. Its rounding error is about `n eps max|F||B|` per entry.
+
+use rayon::prelude::*;
+
+use crate::problem::{Problem, SolveError};
+
+/// Per-patch, per-channel values.
+pub(crate) type Rgb = [f64; 3];
+
+/// `E - (I - diag(rho) F) B` for all patches and channels.
+pub(crate) fn residual_vector(problem: &Problem<'_>, b: &[Rgb]) -> Vec<Rgb> {
+    (0..problem.len())
+        .into_par_iter()
+        .map(|i| {
+            let fb = problem.operator.gather(i, b);
+            let rho = problem.reflectance[i];
+            let e = problem.emission[i];
+            std::array::from_fn(|c| e[c] - b[i][c] + rho[c] * fb[c])
+        })
+        .collect()
+}
+
+/// The Euclidean norm of each channel, summed in patch order.
+pub(crate) fn channel_norms(v: &[Rgb]) -> Rgb {
+    let mut s = [0.0; 3];
+    for x in v {
+        for c in 0..3 {
+            s[c] += x[c] * x[c];
+        }
+    }
+    s.map(f64::sqrt)
+}
+
+/// `max_c ||r_c|| / ||E_c||`; a channel without emission is measured against the largest
+/// emission norm (its exact solution is zero), and 0 is returned when there is no emission
+/// and no residual.
+pub(crate) fn relative(r_norm: Rgb, e_norm: Rgb) -> f64 {
+    let e_max = e_norm.iter().cloned().fold(0.0, f64::max);
+    let mut worst: f64 = 0.0;
+    for c in 0..3 {
+        let denom = if e_norm[c] > 0.0 { e_norm[c] } else { e_max };
+        let value = if r_norm[c] == 0.0 {
+            0.0
+        } else if denom > 0.0 {
+            r_norm[c] / denom
+        } else {
+            f64::INFINITY
+        };
+        // NaN propagates: a non-finite residual must not look converged.
+        worst = if value.is_nan() {
+            f64::NAN
+        } else {
+            worst.max(value)
+        };
+        if worst.is_nan() {
+            return worst;
+        }
+    }
+    worst
+}
+
+/// The true relative residual `max_c ||E - (I - rho F) B||_2 / ||E||_2` of `b`, floored at
+/// the rounding level `4 eps ||B_c|| / ||E_c||` of its own evaluation: a residual smaller than
+/// that cannot be told from zero, and near-singular systems (huge B) would otherwise look
+/// converged.
+pub(crate) fn true_residual(problem: &Problem<'_>, b: &[Rgb]) -> f64 {
+    let r = residual_vector(problem, b);
+    let e_norm = channel_norms(problem.emission);
+    let computed = relative(channel_norms(&r), e_norm);
+    let floor = relative(channel_norms(b).map(|v| 4.0 * f64::EPSILON * v), e_norm);
+    computed.max(floor)
+}
+
+/// `Err(NonFinite)` naming the first patch with a non-finite value.
+pub(crate) fn check_finite(b: &[Rgb]) -> Result<(), SolveError> {
+    match b.iter().position(|x| x.iter().any(|v| !v.is_finite())) {
+        Some(patch) => Err(SolveError::NonFinite { patch }),
+        None => Ok(()),
+    }
+}
+
+/// Scans the operator's rows once and fails on the first non-finite entry: iterative solvers
+/// would otherwise turn a NaN form factor into a NaN radiosity far from its cause.
+pub(crate) fn check_operator_finite(problem: &Problem<'_>) -> Result<(), SolveError> {
+    let n = problem.len();
+    if let Some(dense) = problem.operator.as_dense() {
+        return match dense.as_slice().iter().position(|v| !v.is_finite()) {
+            Some(k) => Err(SolveError::NonFiniteFormFactor {
+                row: k / n,
+                column: k % n,
+            }),
+            None => Ok(()),
+        };
+    }
+    Ok(())
+}
+
+/// What the iteration should do after a residual was recorded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Verdict {
+    Continue,
+    Converged,
+    /// No new smallest residual for `window` iterations.
+    Stagnated,
+    /// The observer asked to stop, or the cap was reached.
+    Stopped,
+}
+
+/// Bookkeeping shared by the iterative solvers: history, stopping rule, stagnation and
+/// divergence detection, the observer.
+pub(crate) struct Monitor<'o> {
+    pub tolerance: f64,
+    pub max_iterations: usize,
+    pub window: usize,
+    pub history: Vec<f64>,
+    best: f64,
+    best_at: usize,
+    observer: &'o mut dyn crate::problem::Observer,
+}
+
+/// Divergence: the residual grew by this factor over the start (or over the tolerance).
+pub(crate) const DIVERGENCE_FACTOR: f64 = 1e3;
+
+impl<'o> Monitor<'o> {
+    pub fn new(
+        tolerance: f64,
+        max_iterations: usize,
+        window: usize,
+        observer: &'o mut dyn crate::problem::Observer,
+    ) -> Monitor<'o> {
+        Monitor {
+            tolerance,
+            max_iterations,
+            window: window.max(1),
+            history: Vec::new(),
+            best: f64::INFINITY,
+            best_at: 0,
+            observer,
+        }
+    }
+
+    /// Records the residual of the iterate after `iteration` iterations (0: initial guess).
+    pub fn record(&mut self, iteration: usize, residual: f64) -> Result<Verdict, SolveError> {
+        self.history.push(residual);
+        let start = self.history[0].max(self.tolerance);
+        if !residual.is_finite() || residual > DIVERGENCE_FACTOR * start {
+            return Err(SolveError::Diverged {
+                iteration,
+                residual,
+            });
+        }
+        if residual <= self.tolerance {
+            return Ok(Verdict::Converged);
+        }
+        if residual < self.best {
+            self.best = residual;
+            self.best_at = iteration;
+        } else if iteration - self.best_at >= self.window {
+            return Ok(Verdict::Stagnated);
+        }
+        if iteration > 0
+            && self.observer.on_iteration(iteration, residual) == crate::problem::Control::Stop
+        {
+            return Ok(Verdict::Stopped);
+        }
+        if iteration >= self.max_iterations {
+            return Ok(Verdict::Stopped);
+        }
+        Ok(Verdict::Continue)
+    }
+
+    /// The note explaining a non-converged stop.
+    pub fn note(&self, verdict: Verdict, iteration: usize, what: &str) -> Option<String> {
+        let last = self.history.last().copied().unwrap_or(f64::NAN);
+        match verdict {
+            Verdict::Stagnated => Some(format!(
+                "stagnated: no decrease of the residual for {} {what}s (best {:.3e}, now {:.3e} \
+                 after {iteration}); the tolerance {:.1e} is below what this system allows",
+                self.window, self.best, last, self.tolerance
+            )),
+            Verdict::Stopped if iteration >= self.max_iterations => Some(format!(
+                "not converged: iteration cap of {} {what}s reached at residual {last:.3e} \
+                 (tolerance {:.1e})",
+                self.max_iterations, self.tolerance
+            )),
+            Verdict::Stopped => Some(format!(
+                "stopped by the observer after {iteration} {what}s at residual {last:.3e}"
+            )),
+            _ => None,
+        }
+    }
+}
+
+/// Rejects a tolerance that is not a finite positive number.
+pub(crate) fn check_tolerance(tolerance: f64) -> Result<(), SolveError> {
+    if tolerance > 0.0 && tolerance.is_finite() {
+        Ok(())
+    } else {
+        Err(SolveError::InvalidOption {
+            option: "tolerance",
+            value: tolerance.to_string(),
+            expected: "a finite number > 0",
+        })
+    }
+}
+
+/// `F x` for three channels, rows in parallel, each row's sum sequential.
+pub(crate) fn apply_f(problem: &Problem<'_>, x: &[Rgb]) -> Vec<Rgb> {
+    (0..problem.len())
+        .into_par_iter()
+        .map(|i| problem.operator.gather(i, x))
+        .collect()
+}
+
+/// Per-channel dot products, summed in patch order.
+pub(crate) fn dot3(a: &[Rgb], b: &[Rgb]) -> Rgb {
+    let mut s = [0.0; 3];
+    for (x, y) in a.iter().zip(b) {
+        for c in 0..3 {
+            s[c] += x[c] * y[c];
+        }
+    }
+    s
+}
