@@ -1,6 +1,13 @@
 //! Exports: per-vertex radiosity as PLY (and later glTF), the JSON report; all written
 //! atomically (temporary file in the target directory, then rename).
 
+pub mod geometry;
+pub mod gltf;
+pub mod ply;
+pub mod tone;
+
+pub use geometry::{write_exports, ExportFormat, UnknownExportFormat, VertexExport};
+
 use std::io::Write;
 use std::path::Path;
 
