@@ -14,6 +14,9 @@
 //! (Hanrahan et al. 1991) will give each patch a quadtree of elements below it; patch ids,
 //! the vertex array and the adjacency stay as they are.
 
+mod bisect;
+mod crease;
+mod grid;
 mod mesh;
 mod polygon;
 mod subdivide;
@@ -22,3 +25,4 @@ pub use mesh::{
     mesh_surfaces, Mesh, MeshError, MeshOptions, Patch, PatchId, SurfaceFaces, SurfaceId,
 };
 pub use polygon::{Polygon, PolygonError, PLANARITY_TOLERANCE};
+pub use subdivide::estimate_patch_count;

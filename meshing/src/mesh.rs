@@ -52,7 +52,8 @@ pub struct SurfaceFaces {
 /// Parameters of [`mesh_surfaces`].
 #[derive(Clone, Copy, Debug)]
 pub struct MeshOptions {
-    /// Longest allowed patch edge, in scene units; must be finite and > 0.
+    /// Longest allowed patch edge, in scene units; must be > 0. Infinity means no subdivision
+    /// (faces become patches, polygons other than triangles and convex quads triangulated).
     pub max_edge: f64,
     /// Faces of one surface meeting at a dihedral angle above this (degrees) do not share
     /// vertices, so per-vertex values are never averaged across the crease.
@@ -74,9 +75,12 @@ impl Default for MeshOptions {
 /// Why a mesh could not be made.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum MeshError {
-    /// `max_edge` is zero, negative or not finite.
-    #[error("max_edge must be a finite length > 0, got {max_edge}")]
+    /// `max_edge` is zero, negative or NaN.
+    #[error("max_edge must be a length > 0 (or infinite for no subdivision), got {max_edge}")]
     InvalidMaxEdge { max_edge: f64 },
+    /// `crease_angle_deg` is outside [0, 180] or NaN.
+    #[error("the crease angle must be between 0 and 180 degrees, got {crease_angle_deg}")]
+    InvalidCreaseAngle { crease_angle_deg: f64 },
     /// The requested subdivision would exceed the patch budget.
     #[error(
         "max_edge {max_edge} would make about {estimated} patches, over the budget of {budget} \
@@ -178,7 +182,8 @@ impl Mesh {
 /// Meshes every surface into patches no longer than `options.max_edge`.
 ///
 /// # Errors
-/// [`MeshError::InvalidMaxEdge`] for a non-positive or non-finite `max_edge`;
+/// [`MeshError::InvalidMaxEdge`] for a non-positive or NaN `max_edge`;
+/// [`MeshError::InvalidCreaseAngle`] for a crease angle outside [0, 180] degrees;
 /// [`MeshError::TooManyPatches`] when the estimate exceeds `options.max_patches` (checked
 /// before allocating).
 pub fn mesh_surfaces(surfaces: &[SurfaceFaces], options: &MeshOptions) -> Result<Mesh, MeshError> {

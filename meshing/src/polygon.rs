@@ -104,7 +104,7 @@ impl Polygon {
             newell += (vertices[i] - o).cross(vertices[(i + 1) % n] - o);
         }
         let area = 0.5 * newell.length();
-        if !(area > ZERO_AREA * diameter * diameter) {
+        if area.is_nan() || area <= ZERO_AREA * diameter * diameter {
             return Err(PolygonError::ZeroArea { area, diameter });
         }
         let normal = newell / newell.length();
