@@ -20,157 +20,151 @@ use glam::DVec3;
 
 use crate::subdivide::FastMap;
 
+/// No neighbour: a boundary edge.
 const NONE: u32 = u32::MAX;
 
-/// The triangles around each edge: two inline, more for non-manifold edges.
-#[derive(Default)]
-struct EdgeMap {
-    two: FastMap<u64, [u32; 2]>,
-    extra: FastMap<u64, Vec<u32>>,
+/// A half-edge: edge `k` (from corner `k` to corner `k + 1`) of triangle `t`, as `t << 2 | k`.
+fn half(t: u32, k: usize) -> u32 {
+    (t << 2) | k as u32
 }
 
-fn edge_key(a: u32, b: u32) -> u64 {
-    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-    (u64::from(lo) << 32) | u64::from(hi)
+fn tri_of(h: u32) -> u32 {
+    h >> 2
 }
 
-impl EdgeMap {
-    fn add(&mut self, e: u64, t: u32) {
-        let slot = self.two.entry(e).or_insert([NONE, NONE]);
-        if slot[0] == NONE {
-            slot[0] = t;
-        } else if slot[1] == NONE {
-            slot[1] = t;
-        } else {
-            self.extra.entry(e).or_default().push(t);
-        }
-    }
-
-    fn remove(&mut self, e: u64, t: u32) {
-        let Some(slot) = self.two.get_mut(&e) else {
-            return;
-        };
-        let freed = if slot[0] == t {
-            slot[0] = NONE;
-            Some(0)
-        } else if slot[1] == t {
-            slot[1] = NONE;
-            Some(1)
-        } else {
-            None
-        };
-        match freed {
-            Some(k) => {
-                if let Some(more) = self.extra.get_mut(&e) {
-                    slot[k] = more.pop().unwrap_or(NONE);
-                    if more.is_empty() {
-                        self.extra.remove(&e);
-                    }
-                }
-                if slot[0] == NONE && slot[1] == NONE {
-                    self.two.remove(&e);
-                }
-            }
-            None => {
-                if let Some(more) = self.extra.get_mut(&e) {
-                    more.retain(|&x| x != t);
-                    if more.is_empty() {
-                        self.extra.remove(&e);
-                    }
-                }
-            }
-        }
-    }
-
-    /// The triangles on edge `e`, into `out` (cleared first).
-    fn around(&self, e: u64, out: &mut Vec<u32>) {
-        out.clear();
-        if let Some(slot) = self.two.get(&e) {
-            out.extend(slot.iter().copied().filter(|&t| t != NONE));
-            if let Some(more) = self.extra.get(&e) {
-                out.extend_from_slice(more);
-            }
-        }
-    }
+fn side_of(h: u32) -> usize {
+    (h & 3) as usize
 }
 
 struct Bisector<'a> {
     verts: &'a mut Vec<DVec3>,
     tris: Vec<[u32; 3]>,
-    alive: Vec<bool>,
-    edges: EdgeMap,
+    /// Per triangle side, the next half-edge around the same edge: the twin for an interior
+    /// edge, a cycle through all of them for an edge of three or more triangles, [`NONE`] on
+    /// the boundary.
+    next: Vec<[u32; 3]>,
     stack: Vec<u32>,
-    scratch: Vec<u32>,
+    ring: Vec<u32>,
 }
 
 impl Bisector<'_> {
-    /// The longest edge of triangle `t` as (local index k of edge `(t[k], t[k+1])`, key,
-    /// squared length), ties broken by the larger key.
-    fn longest(&self, t: u32) -> (usize, u64, f64) {
+    fn next_of(&self, h: u32) -> u32 {
+        self.next[tri_of(h) as usize][side_of(h)]
+    }
+
+    fn set_next(&mut self, h: u32, to: u32) {
+        self.next[tri_of(h) as usize][side_of(h)] = to;
+    }
+
+    /// The side of triangle `t` with the longest edge; ties broken by the larger vertex pair,
+    /// so all triangles on an edge rank it the same.
+    fn longest(&self, t: u32) -> (usize, f64) {
         let tri = self.tris[t as usize];
-        let mut best = (0, 0, f64::NEG_INFINITY);
+        let mut best = (0, f64::NEG_INFINITY, 0u64);
         for k in 0..3 {
             let (a, b) = (tri[k], tri[(k + 1) % 3]);
             let (lo, hi) = if a < b { (a, b) } else { (b, a) };
             let l2 = self.verts[lo as usize].distance_squared(self.verts[hi as usize]);
-            let key = edge_key(a, b);
-            if l2 > best.2 || (l2 == best.2 && key > best.1) {
-                best = (k, key, l2);
+            let key = (u64::from(lo) << 32) | u64::from(hi);
+            if l2 > best.1 || (l2 == best.1 && key > best.2) {
+                best = (k, l2, key);
             }
         }
-        best
+        (best.0, best.1)
     }
 
-    fn push_triangle(&mut self, tri: [u32; 3]) {
-        let t = self.tris.len() as u32;
-        self.tris.push(tri);
-        self.alive.push(true);
-        for k in 0..3 {
-            self.edges.add(edge_key(tri[k], tri[(k + 1) % 3]), t);
+    /// The half-edges around the edge of `h`, starting with `h`, into `self.ring`.
+    fn collect_ring(&mut self, h: u32) {
+        self.ring.clear();
+        self.ring.push(h);
+        let mut g = self.next_of(h);
+        while g != NONE && g != h {
+            self.ring.push(g);
+            g = self.next_of(g);
         }
-        self.stack.push(t);
     }
 
     /// One LEPP step from `t`: bisects the terminal edge of its longest-edge path.
     fn refine(&mut self, mut t: u32) {
-        let mut around = std::mem::take(&mut self.scratch);
         loop {
-            let (_, e, _) = self.longest(t);
-            self.edges.around(e, &mut around);
-            let next = around
+            let (k, _) = self.longest(t);
+            self.collect_ring(half(t, k));
+            let step = self.ring[1..]
                 .iter()
                 .copied()
-                .find(|&s| s != t && self.longest(s).1 != e);
-            match next {
-                Some(s) => t = s,
+                .find(|&g| self.longest(tri_of(g)).0 != side_of(g));
+            match step {
+                Some(g) => t = tri_of(g),
                 None => {
-                    self.bisect_edge(e, &around);
-                    break;
+                    self.bisect_ring();
+                    return;
                 }
             }
         }
-        self.scratch = around;
     }
 
-    /// Bisects every triangle in `on_edge` (all of which have `e` as longest edge) at the
-    /// midpoint of `e`.
-    fn bisect_edge(&mut self, e: u64, on_edge: &[u32]) {
-        let (a, b) = ((e >> 32) as usize, (e & 0xffff_ffff) as usize);
-        let m = self.verts.len() as u32;
-        self.verts.push((self.verts[a] + self.verts[b]) * 0.5);
-        for &s in on_edge {
-            let tri = self.tris[s as usize];
-            self.alive[s as usize] = false;
-            for k in 0..3 {
-                self.edges.remove(edge_key(tri[k], tri[(k + 1) % 3]), s);
-            }
-            let k = (0..3)
-                .find(|&k| edge_key(tri[k], tri[(k + 1) % 3]) == e)
-                .unwrap_or(0);
-            let (p, q, r) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
-            self.push_triangle([p, m, r]);
-            self.push_triangle([m, q, r]);
+    /// In the ring of half-edge `old` (whose successor was `after`), makes `new` take its
+    /// place; returns the successor `new` must get.
+    fn replace_in_ring(&mut self, old: u32, after: u32, new: u32) -> u32 {
+        if after == NONE {
+            return NONE;
         }
+        let mut g = after;
+        while self.next_of(g) != old {
+            g = self.next_of(g);
+        }
+        self.set_next(g, new);
+        after
+    }
+
+    /// Bisects every triangle around the edge in `self.ring` (the longest edge of each) at its
+    /// midpoint: triangle `[p, q, r]` split on `pq` becomes `[p, m, r]` (in its slot) and
+    /// `[m, q, r]` (appended).
+    fn bisect_ring(&mut self) {
+        let ring = std::mem::take(&mut self.ring);
+        let h0 = ring[0];
+        let t0 = self.tris[tri_of(h0) as usize];
+        let a = t0[side_of(h0)];
+        let b = t0[(side_of(h0) + 1) % 3];
+        let m = self.verts.len() as u32;
+        self.verts
+            .push((self.verts[a as usize] + self.verts[b as usize]) * 0.5);
+        // The children's halves of the split edge, grouped by the endpoint they touch.
+        let mut at_a = Vec::with_capacity(ring.len());
+        let mut at_b = Vec::with_capacity(ring.len());
+        for &h in &ring {
+            let t = tri_of(h);
+            let k = side_of(h);
+            let [p, q, r] = [0, 1, 2].map(|i| self.tris[t as usize][(k + i) % 3]);
+            let saved = self.next[t as usize];
+            let u = self.tris.len() as u32;
+            // [m, q, r]: side 1 (q -> r) takes over the old side k + 1.
+            self.tris.push([m, q, r]);
+            self.next.push([NONE; 3]);
+            let qr = self.replace_in_ring(half(t, (k + 1) % 3), saved[(k + 1) % 3], half(u, 1));
+            // [p, m, r]: side 2 (r -> p) takes over the old side k + 2.
+            let rp = self.replace_in_ring(half(t, (k + 2) % 3), saved[(k + 2) % 3], half(t, 2));
+            self.tris[t as usize] = [p, m, r];
+            // Sides 1 of [p, m, r] and 2 of [m, q, r] are the shared median m - r.
+            self.next[t as usize] = [NONE, half(u, 2), rp];
+            self.next[u as usize] = [NONE, qr, half(t, 1)];
+            if p == a {
+                at_a.push(half(t, 0));
+                at_b.push(half(u, 0));
+            } else {
+                at_b.push(half(t, 0));
+                at_a.push(half(u, 0));
+            }
+            self.stack.push(u);
+        }
+        for group in [at_a, at_b] {
+            if group.len() > 1 {
+                for i in 0..group.len() {
+                    self.set_next(group[i], group[(i + 1) % group.len()]);
+                }
+            }
+        }
+        self.ring = ring;
     }
 }
 
@@ -188,31 +182,41 @@ pub(crate) fn bisect(
 ) -> Result<Vec<[u32; 3]>, u64> {
     let h2 = max_edge * max_edge;
     let n = tris.len();
-    let mut b = Bisector {
-        verts,
-        tris: Vec::with_capacity(2 * n),
-        alive: Vec::with_capacity(2 * n),
-        edges: EdgeMap::default(),
-        stack: Vec::new(),
-        scratch: Vec::new(),
-    };
-    for tri in tris {
-        b.push_triangle(tri);
-    }
-    while let Some(t) = b.stack.pop() {
-        while b.alive[t as usize] && b.longest(t).2 > h2 {
-            b.refine(t);
-            // Each bisection kills k triangles and adds 2k, so (created - n) / 2 have died.
-            let count = ((b.tris.len() + n) / 2) as u64;
-            if count > limit {
-                return Err(count);
+    // Rings of the initial edges, from a map over undirected edges.
+    let mut next = vec![[NONE; 3]; n];
+    let mut first: FastMap<u64, (u32, u32)> = FastMap::default();
+    for (t, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            let key = (u64::from(a.min(b)) << 32) | u64::from(a.max(b));
+            let h = half(t as u32, k);
+            match first.get_mut(&key) {
+                None => {
+                    first.insert(key, (h, h));
+                }
+                Some((head, last)) => {
+                    // Append h to the ring head -> ... -> last -> head.
+                    next[tri_of(*last) as usize][side_of(*last)] = h;
+                    next[t][k] = *head;
+                    *last = h;
+                }
             }
         }
     }
-    Ok(b.tris
-        .iter()
-        .zip(&b.alive)
-        .filter(|(_, &alive)| alive)
-        .map(|(t, _)| *t)
-        .collect())
+    let mut b = Bisector {
+        verts,
+        tris,
+        next,
+        stack: (0..n as u32).collect(),
+        ring: Vec::new(),
+    };
+    while let Some(t) = b.stack.pop() {
+        while b.longest(t).1 > h2 {
+            b.refine(t);
+            if b.tris.len() as u64 > limit {
+                return Err(b.tris.len() as u64);
+            }
+        }
+    }
+    Ok(b.tris)
 }
