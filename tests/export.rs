@@ -78,7 +78,8 @@ fn grid_mesh(n: u32) -> Mesh {
         }
     }
     let np = patches.len() as u32;
-    Mesh::new(vertices, patches, vec![0..np])
+    let surfaces: Vec<std::ops::Range<u32>> = std::iter::once(0..np).collect();
+    Mesh::new(vertices, patches, surfaces)
 }
 
 /// Arbitrary but varied values: some saturate at exposure 0.7, some fall in the linear sRGB
@@ -640,5 +641,112 @@ mod errors {
         assert_eq!(err.name, "obj");
         assert!(err.to_string().contains("ply, gltf or glb"), "{err}");
         assert_eq!("GLB".parse::<ExportFormat>(), Ok(Glb));
+    }
+}
+
+mod cornell {
+    use super::*;
+    use radiosity::export::tone;
+    use radiosity::meshing::{mesh_surfaces, MeshOptions, SurfaceFaces};
+
+    /// The built-in Cornell box meshed for real (structured grids and bisected triangles),
+    /// with a smooth made-up radiosity: every format agrees on counts and values, and the
+    /// files land in `export-check/cornell` for `.ci/validate-exports`.
+    #[test]
+    fn the_cornell_box_exports_consistently_in_every_format() {
+        let scene = radiosity::scene::cornell_box();
+        let faces: Vec<SurfaceFaces> = scene
+            .surfaces
+            .iter()
+            .map(|s| SurfaceFaces {
+                faces: s.faces.clone(),
+            })
+            .collect();
+        let options = MeshOptions {
+            max_edge: 120.0,
+            ..MeshOptions::default()
+        };
+        let mesh = mesh_surfaces(&faces, &options).expect("Cornell box meshes");
+        let patch_radiosity: Vec<[f64; 3]> = mesh
+            .patches
+            .iter()
+            .map(|p| {
+                let c = p.centroid / 550.0;
+                [1.0 + c.x, 2.0 + c.y * c.z, 0.5 + 3.0 * c.z * c.z]
+            })
+            .collect();
+        let vertex_radiosity = mesh.vertex_average(&patch_radiosity);
+        let vertex_irradiance: Vec<[f64; 3]> = vertex_radiosity
+            .iter()
+            .map(|v| v.map(|x| 2.0 * x))
+            .collect();
+        let areas: Vec<f64> = mesh.patches.iter().map(|p| p.area).collect();
+        let exposure = tone::auto_exposure(&patch_radiosity, &areas);
+        let names: Vec<String> = scene.surfaces.iter().map(|s| s.name.clone()).collect();
+        let input = VertexExport {
+            mesh: &mesh,
+            surface_names: &names,
+            vertex_radiosity: &vertex_radiosity,
+            vertex_irradiance: &vertex_irradiance,
+            patch_radiosity: &patch_radiosity,
+            exposure,
+            metadata: serde_json::json!({ "scene": scene.name }),
+        };
+        let dir = check_dir("cornell");
+        let written = write_exports(&dir, "cornell", &ExportFormat::ALL, &input, false).unwrap();
+        assert_eq!(written.len(), 4, "{written:?}");
+
+        let mut file = std::fs::File::open(&written[0]).unwrap();
+        let ply = ply_rs_bw::parser::Parser::<ply_rs_bw::ply::DefaultElement>::new()
+            .read_ply(&mut file)
+            .unwrap();
+        assert_eq!(ply.payload["vertex"].len(), mesh.vertices.len());
+        assert_eq!(ply.payload["face"].len(), mesh.patches.len());
+
+        let triangles: usize = mesh
+            .patches
+            .iter()
+            .map(|p| p.corner_count as usize - 2)
+            .sum();
+        for path in [&written[1], &written[3]] {
+            let (doc, buffers, _) = gltf::import(path).unwrap();
+            assert_eq!(
+                doc.meshes().count(),
+                scene.surfaces.len(),
+                "{}",
+                path.display()
+            );
+            let (mut nv, mut nt) = (0, 0);
+            let mut sum = [0.0f64; 3];
+            for m in doc.meshes() {
+                let prim = m.primitives().next().unwrap();
+                let reader = prim.reader(|b| Some(&buffers[b.index()].0[..]));
+                nv += reader.read_positions().unwrap().len();
+                nt += reader.read_indices().unwrap().into_u32().len() / 3;
+                let radiosity = prim
+                    .get(&gltf::mesh::Semantic::Extras("RADIOSITY".into()))
+                    .unwrap();
+                let it = gltf::accessor::Iter::<[f32; 3]>::new(radiosity, |b| {
+                    Some(&buffers[b.index()].0[..])
+                })
+                .unwrap();
+                for v in it {
+                    for k in 0..3 {
+                        sum[k] += f64::from(v[k]);
+                    }
+                }
+            }
+            assert_eq!(nv, mesh.vertices.len(), "{}: vertices", path.display());
+            assert_eq!(nt, triangles, "{}: triangles", path.display());
+            for k in 0..3 {
+                let want: f64 = vertex_radiosity.iter().map(|v| v[k]).sum();
+                assert!(
+                    (sum[k] - want).abs() <= 1e-6 * want,
+                    "{}: sum of _RADIOSITY[{k}] {} vs {want}",
+                    path.display(),
+                    sum[k]
+                );
+            }
+        }
     }
 }

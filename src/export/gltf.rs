@@ -206,9 +206,16 @@ pub fn build(input: &VertexExport<'_>, bin_uri: Option<&str>) -> io::Result<(Vec
                 "metadata": input.metadata,
             },
         },
-        "scene": 0,
-        "scenes": [{ "name": "radiosity", "nodes": (0..nodes.len()).collect::<Vec<_>>() }],
     });
+    if !nodes.is_empty() {
+        // An empty scene would need `"nodes": []`, which the Khronos validator rejects and the
+        // `gltf` crate requires: a file without surfaces simply has no scene.
+        root["scene"] = json!(0);
+        root["scenes"] = json!([{
+            "name": "radiosity",
+            "nodes": (0..nodes.len()).collect::<Vec<_>>(),
+        }]);
+    }
     if !meshes.is_empty() {
         let mut buffer = json!({ "byteLength": buffers.bin.len() });
         if let Some(uri) = bin_uri {
