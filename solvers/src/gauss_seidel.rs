@@ -159,3 +159,51 @@ impl Solver for GaussSeidelSolver {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::{random_areas, random_reciprocal, SplitMix64};
+    use crate::tests::{random_system, rel_diff};
+    use crate::{JacobiSolver, LuSolver};
+
+    #[test]
+    fn sor_and_plain_gauss_seidel_agree_and_beat_jacobi() {
+        let mut rng = SplitMix64::new(1100);
+        let area = random_areas(100, 10.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let mut sys = random_system(f, area, 0.9, 14);
+        sys.rho = vec![[0.9, 0.8, 0.7]; 100];
+        let p = sys.problem();
+        let lu = LuSolver::default().solve(&p).expect("lu");
+        let jacobi = JacobiSolver::default().solve(&p).expect("jacobi");
+        let mut sweeps = Vec::new();
+        for omega in [1.0, 1.1, 0.9] {
+            let s = GaussSeidelSolver {
+                omega,
+                tolerance: 1e-10,
+                ..GaussSeidelSolver::default()
+            }
+            .solve(&p)
+            .expect("gs");
+            let d = rel_diff(&s.radiosity, &lu.radiosity);
+            assert!(s.converged && d < 1e-8, "omega {omega}: error {d:.3e}");
+            // The reported residual is the true one of the returned vector.
+            let r = crate::util::true_residual(&p, &s.radiosity);
+            assert!(
+                (r - s.residual).abs() <= 1e-3 * r + 1e-15,
+                "omega {omega}: reported {:.6e}, recomputed {r:.6e}",
+                s.residual
+            );
+            sweeps.push(s.iterations);
+        }
+        let gs = GaussSeidelSolver::default().solve(&p).expect("gs");
+        assert!(
+            gs.iterations < jacobi.iterations,
+            "gauss-seidel {} sweeps vs jacobi {}",
+            gs.iterations,
+            jacobi.iterations
+        );
+        let _ = sweeps;
+    }
+}

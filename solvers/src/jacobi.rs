@@ -114,3 +114,33 @@ impl Solver for JacobiSolver {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::uniform_enclosure;
+
+    #[test]
+    fn residual_contracts_at_the_theoretical_rate_on_a_uniform_enclosure() {
+        // Equal areas, F_ij = 1/n: the error is the constant mode, contracted per sweep by
+        // rho (1 - 1/n) / (1 - rho / n) (the diagonal term is solved for).
+        let n = 50;
+        let area = vec![1.0; n];
+        let f = uniform_enclosure(&area);
+        for rho in [0.5, 0.9, 0.99] {
+            let r = vec![[rho; 3]; n];
+            let e = vec![[1.0; 3]; n];
+            let p = Problem::new(&f, &r, &e, &area).expect("problem");
+            let s = JacobiSolver::default().solve(&p).expect("jacobi");
+            let rate = rho * (1.0 - 1.0 / n as f64) / (1.0 - rho / n as f64);
+            for w in s.history.windows(2).take(20) {
+                let ratio = w[1] / w[0];
+                assert!(
+                    (ratio - rate).abs() < 1e-9,
+                    "rho = {rho}: contraction {ratio} vs theory {rate}"
+                );
+            }
+            assert!(s.converged);
+        }
+    }
+}

@@ -422,3 +422,61 @@ impl Solver for KrylovSolver {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::{random_areas, random_nonreciprocal, random_reciprocal, SplitMix64};
+    use crate::tests::{random_system, rel_diff, System};
+    use crate::{LuSolver, Solver};
+
+    #[test]
+    fn cg_on_reciprocal_bicgstab_otherwise_and_rho_zero_patches_eliminated() {
+        let mut rng = SplitMix64::new(1000);
+        let area = random_areas(64, 1e3, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let mut sys = random_system(f, area, 0.95, 12);
+        for i in (0..64).step_by(5) {
+            sys.rho[i] = [0.0, 0.3, 0.0];
+        }
+        let solver = KrylovSolver {
+            tolerance: 1e-12,
+            ..KrylovSolver::default()
+        };
+        let lu = LuSolver::default().solve(&sys.problem()).expect("lu");
+        let cg = solver.solve(&sys.problem()).expect("cg");
+        assert!(cg.notes[0].contains("CG"), "{:?}", cg.notes);
+        assert!(rel_diff(&cg.radiosity, &lu.radiosity) < 1e-10);
+        let nonrec = System {
+            f: random_nonreciprocal(64, 1.0, &mut rng),
+            ..sys
+        };
+        let bi = solver.solve(&nonrec.problem()).expect("bicgstab");
+        assert!(bi.notes[0].contains("BiCGStab"), "{:?}", bi.notes);
+        let lu = LuSolver::default().solve(&nonrec.problem()).expect("lu");
+        assert!(rel_diff(&bi.radiosity, &lu.radiosity) < 1e-10);
+    }
+
+    #[test]
+    fn cg_iterations_grow_like_the_square_root_of_the_condition_number() {
+        // kappa ~ (1 + rho) / (1 - rho): CG needs about ln(2 / tol) sqrt(kappa) / 2 iterations.
+        let mut rng = SplitMix64::new(1001);
+        let n = 200;
+        let area = random_areas(n, 10.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        for rho in [0.5, 0.9, 0.99, 0.999] {
+            let sys = System {
+                rho: vec![[rho; 3]; n],
+                ..random_system(f.clone(), area.clone(), 0.9, 13)
+            };
+            let s = KrylovSolver::default().solve(&sys.problem()).expect("cg");
+            let kappa = (1.0 + rho) / (1.0 - rho);
+            let bound = ((2.0f64 / 1e-6).ln() * kappa.sqrt() / 2.0).ceil() as usize + 5;
+            assert!(
+                s.converged && s.iterations <= bound,
+                "rho = {rho}: {} CG iterations, bound {bound}",
+                s.iterations
+            );
+        }
+    }
+}

@@ -438,3 +438,150 @@ impl Solver for LuSolver {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::{random_areas, random_nonreciprocal, random_reciprocal, SplitMix64};
+    use crate::tests::{random_system, rel_diff};
+
+    fn nalgebra_matrix(f: &DenseMatrix, rho: &[f64]) -> nalgebra::DMatrix<f64> {
+        let n = f.len();
+        nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            f64::from(u8::from(i == j)) - rho[i] * f.get(i, j)
+        })
+    }
+
+    #[test]
+    fn lu_agrees_with_nalgebra_lu_for_every_size() {
+        for (k, &n) in [1usize, 2, 3, 17, 64, 257].iter().enumerate() {
+            let mut rng = SplitMix64::new(300 + k as u64);
+            let area = random_areas(n, 100.0, &mut rng);
+            let f = if k % 2 == 0 {
+                random_reciprocal(&area, 1.0, &mut rng)
+            } else {
+                random_nonreciprocal(n, 1.0, &mut rng)
+            };
+            let sys = random_system(f, area, 0.95, k as u64);
+            let ours = LuSolver::default().solve(&sys.problem()).expect("lu");
+            let mut theirs = vec![[0.0; 3]; n];
+            for c in 0..3 {
+                let rho: Vec<f64> = sys.rho.iter().map(|r| r[c]).collect();
+                let e = nalgebra::DVector::from_fn(n, |i, _| sys.e[i][c]);
+                let x = nalgebra_matrix(&sys.f, &rho)
+                    .lu()
+                    .solve(&e)
+                    .expect("nalgebra solve");
+                for i in 0..n {
+                    theirs[i][c] = x[i];
+                }
+            }
+            let d = rel_diff(&ours.radiosity, &theirs);
+            assert!(d < 1e-12, "n = {n}: faer vs nalgebra {d:.3e}");
+            assert!(
+                ours.residual < 1e-14,
+                "n = {n}: residual {:.3e}",
+                ours.residual
+            );
+        }
+    }
+
+    #[test]
+    fn condition_estimate_is_a_tight_lower_bound_of_the_true_kappa_1() {
+        for (k, &(n, rho)) in [(17usize, 0.5), (64, 0.99), (257, 0.999)]
+            .iter()
+            .enumerate()
+        {
+            let mut rng = SplitMix64::new(400 + k as u64);
+            let area = random_areas(n, 1e3, &mut rng);
+            let f = random_reciprocal(&area, 1.0, &mut rng);
+            let rhos = vec![rho; n];
+            let lu = LuFactorization::new(&f, &rhos).expect("factor");
+            let a = nalgebra_matrix(&f, &rhos);
+            let inv = a.clone().try_inverse().expect("invertible");
+            let norm1 = |m: &nalgebra::DMatrix<f64>| {
+                (0..n)
+                    .map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>())
+                    .fold(0.0, f64::max)
+            };
+            let kappa = norm1(&a) * norm1(&inv);
+            let est = lu.condition_estimate();
+            assert!(
+                est <= kappa * (1.0 + 1e-9) && est >= kappa / 3.0,
+                "n = {n}, rho = {rho}: estimate {est:.4e} vs kappa_1 {kappa:.4e}"
+            );
+            assert!((lu.norm1() - norm1(&a)).abs() <= 1e-12 * norm1(&a));
+        }
+    }
+
+    #[test]
+    fn factor_once_solve_many_matches_fresh_solves() {
+        let mut rng = SplitMix64::new(500);
+        let area = random_areas(64, 10.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let sys = random_system(f, area, 0.9, 5);
+        let factors = LuSolver::default().factor(&sys.problem()).expect("factor");
+        for seed in 0..3 {
+            let other = random_system(sys.f.clone(), sys.area.clone(), 0.9, 5);
+            let mut r = SplitMix64::new(seed);
+            let e: Vec<[f64; 3]> = (0..64)
+                .map(|_| std::array::from_fn(|_| r.next_f64()))
+                .collect();
+            let fresh_sys = crate::tests::System {
+                e: e.clone(),
+                ..other
+            };
+            let fresh = LuSolver::default().solve(&fresh_sys.problem()).expect("lu");
+            let again = factors.solve(&e).expect("solve with stored factors");
+            let d = rel_diff(&again, &fresh.radiosity);
+            assert!(d < 1e-14, "seed {seed}: stored factors vs fresh {d:.3e}");
+        }
+        // Several right-hand sides on one factorization, one substitution pass.
+        let one = &factors.factorizations()[0];
+        let rhs: Vec<Vec<f64>> = (0..4).map(|k| vec![k as f64 + 1.0; 64]).collect();
+        let xs = one.solve_many(&rhs).expect("solve many");
+        for (k, x) in xs.iter().enumerate() {
+            let mut y = rhs[k].clone();
+            one.solve_in_place(&mut y).expect("solve");
+            // Batched kernels may round differently: agreement to a few ulps.
+            let d = y
+                .iter()
+                .zip(x)
+                .map(|(a, b)| (a - b).abs() / b.abs())
+                .fold(0.0, f64::max);
+            assert!(
+                d < 1e-14,
+                "rhs {k}: single and batched solves differ by {d:.3e}"
+            );
+        }
+        assert!(matches!(
+            one.solve_many(&[vec![1.0; 3]]),
+            Err(SolveError::Unsupported(_))
+        ));
+    }
+
+    #[test]
+    fn parallel_and_sequential_factorizations_give_the_same_bits() {
+        let mut rng = SplitMix64::new(600);
+        let area = random_areas(300, 10.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let sys = random_system(f, area, 0.9, 6);
+        let p = sys.problem();
+        let a = LuSolver { parallel: true }.solve(&p).expect("parallel");
+        let b = LuSolver { parallel: false }.solve(&p).expect("sequential");
+        assert_eq!(a.radiosity, b.radiosity, "thread count changed the result");
+    }
+
+    #[test]
+    fn row_operator_without_a_stored_matrix_is_copied_and_solved() {
+        let mut rng = SplitMix64::new(700);
+        let area = random_areas(17, 10.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let csr = crate::sparse::CsrOperator::from_dense(&f, 0.0);
+        let sys = random_system(f, area, 0.9, 7);
+        let dense = LuSolver::default().solve(&sys.problem()).expect("dense");
+        let p = Problem::new(&csr, &sys.rho, &sys.e, &sys.area).expect("problem");
+        let rows = LuSolver::default().solve(&p).expect("rows");
+        assert!(rel_diff(&rows.radiosity, &dense.radiosity) < 1e-15);
+    }
+}

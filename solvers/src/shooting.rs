@@ -483,3 +483,237 @@ impl Solver for ShootingSolver {
         self.solve_with_report(problem, observer).map(|(s, _)| s)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::{
+        random_areas, random_nonreciprocal, random_reciprocal, uniform_enclosure, SplitMix64,
+    };
+    use crate::tests::{random_system, rel_diff};
+    use crate::{FormFactorOperator, LuSolver, NoObserver, SolverKind, SolverOptions};
+
+    fn run_checking_balance(problem: &Problem<'_>, overshoot: bool, label: &str) -> Vec<Rgb> {
+        let mut s = Shooter::new(problem, 0, overshoot).expect("shooter");
+        let mut shots = 0;
+        while s.unshot_fraction() > 1e-12 && shots < 200_000 {
+            assert!(s.step().expect("step"), "{label}: nothing to shoot");
+            shots += 1;
+            let e = s.report().balance_error();
+            assert!(
+                e < 1e-13,
+                "{label}: energy balance off by {e:.3e} after shot {shots}: {:?}",
+                s.report()
+            );
+            assert_eq!(s.report().shots, shots);
+        }
+        assert!(s.unshot_fraction() <= 1e-12, "{label}: {shots} shots");
+        s.radiosity().to_vec()
+    }
+
+    #[test]
+    fn energy_is_conserved_after_every_shot_and_the_result_matches_lu() {
+        let mut rng = SplitMix64::new(900);
+        for (label, closure, reciprocal) in [
+            ("closed reciprocal", 1.0, true),
+            ("open reciprocal", 0.7, true),
+            ("non-reciprocal (columns)", 0.95, false),
+        ] {
+            let area = random_areas(40, 50.0, &mut rng);
+            let f = if reciprocal {
+                random_reciprocal(&area, closure, &mut rng)
+            } else {
+                random_nonreciprocal(40, closure, &mut rng)
+            };
+            let sys = random_system(f, area, 0.9, 9);
+            let p = sys.problem();
+            let lu = LuSolver::default().solve(&p).expect("lu");
+            for overshoot in [false, true] {
+                let label = format!("{label}, overshoot {overshoot}");
+                let b = run_checking_balance(&p, overshoot, &label);
+                let d = rel_diff(&b, &lu.radiosity);
+                assert!(d < 1e-10, "{label}: shooting vs LU {d:.3e}");
+            }
+            let shooter = Shooter::new(&p, 0, false).expect("shooter");
+            assert_eq!(shooter.uses_rows(), reciprocal, "{label}: transfer choice");
+        }
+    }
+
+    #[test]
+    fn ambient_corrected_display_is_exact_at_every_step_on_a_uniform_enclosure() {
+        // Each shot raises every B_j by rho dB_i A_i / sum A and the ambient term falls by
+        // exactly as much: B + rho ambient = E / (1 - rho) throughout.
+        let mut rng = SplitMix64::new(901);
+        let area = random_areas(30, 10.0, &mut rng);
+        let f = uniform_enclosure(&area);
+        let rho = vec![[0.8, 0.5, 0.2]; 30];
+        let e = vec![[1.0, 2.0, 4.0]; 30];
+        let p = Problem::new(&f, &rho, &e, &area).expect("problem");
+        let exact: Vec<Rgb> = e
+            .iter()
+            .map(|e| [e[0] / 0.2, e[1] / 0.5, e[2] / 0.8])
+            .collect();
+        let mut s = Shooter::new(&p, 0, false).expect("shooter");
+        for shot in 0..100 {
+            let d = rel_diff(&s.display_radiosity(), &exact);
+            assert!(d < 1e-13, "display after {shot} shots off by {d:.3e}");
+            s.step().expect("step");
+        }
+        assert!(
+            rel_diff(s.radiosity(), &exact) > 1e-6,
+            "raw B is not yet converged"
+        );
+    }
+
+    #[test]
+    fn overshooting_needs_fewer_shots_at_high_reflectance() {
+        let mut rng = SplitMix64::new(902);
+        let area = random_areas(64, 10.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let sys = crate::tests::System {
+            rho: vec![[0.95; 3]; 64],
+            ..random_system(f, area, 0.9, 10)
+        };
+        let p = sys.problem();
+        let run = |overshoot| {
+            ShootingSolver {
+                tolerance: 1e-8,
+                overshoot,
+                ..ShootingSolver::default()
+            }
+            .solve_with_report(&p, &mut NoObserver)
+            .expect("shooting")
+        };
+        let (plain, _) = run(false);
+        let (over, _) = run(true);
+        assert!(plain.converged && over.converged);
+        assert!(
+            over.iterations < plain.iterations,
+            "overshooting {} shots vs plain {}",
+            over.iterations,
+            plain.iterations
+        );
+        assert!(rel_diff(&over.radiosity, &plain.radiosity) < 1e-6);
+    }
+
+    /// A ring of n equal patches, each seeing its `band` neighbours on either side with
+    /// `F = closure / (2 band)` (reciprocal, open when closure < 1): rows in O(n), products
+    /// in O(band).
+    struct Ring {
+        n: usize,
+        band: usize,
+        f: f64,
+    }
+
+    impl FormFactorOperator for Ring {
+        fn len(&self) -> usize {
+            self.n
+        }
+
+        fn row_into(&self, i: usize, out: &mut [f64]) {
+            out.fill(0.0);
+            for d in 1..=self.band {
+                out[(i + d) % self.n] += self.f;
+                out[(i + self.n - d) % self.n] += self.f;
+            }
+        }
+
+        fn diagonal(&self, _i: usize) -> f64 {
+            0.0
+        }
+
+        fn gather(&self, i: usize, x: &[Rgb]) -> Rgb {
+            let mut acc = [0.0; 3];
+            for d in 1..=self.band {
+                for j in [(i + d) % self.n, (i + self.n - d) % self.n] {
+                    for c in 0..3 {
+                        acc[c] += self.f * x[j][c];
+                    }
+                }
+            }
+            acc
+        }
+    }
+
+    #[test]
+    fn shooting_100k_patches_on_demand_rows_within_a_small_budget() {
+        let n = 100_000;
+        let ring = Ring {
+            n,
+            band: 3,
+            f: 0.9 / 6.0,
+        };
+        let area = vec![1.0; n];
+        let rho = vec![[0.6, 0.5, 0.4]; n];
+        let mut e = vec![[0.0; 3]; n];
+        e[0] = [1.0, 1.0, 1.0];
+        e[50_000] = [2.0, 0.5, 0.0];
+        let p = Problem::new(&ring, &rho, &e, &area).expect("problem");
+        let budget = 16 * 8 * n; // 16 rows, 12.8 MB
+        let (s, report) = ShootingSolver {
+            tolerance: 1e-6,
+            max_shots: 20_000,
+            cache_bytes: budget,
+            ..ShootingSolver::default()
+        }
+        .solve_with_report(&p, &mut NoObserver)
+        .expect("shooting");
+        assert!(s.converged, "{:?}", s.notes);
+        assert!(
+            report.cache_peak_bytes <= budget && report.cache_peak_bytes > 0,
+            "cache peak {} of {budget}",
+            report.cache_peak_bytes
+        );
+        assert!(report.balance_error() < 1e-12, "{report:?}");
+        // Working memory: B, dB, one row and the cache, far below one dense row block.
+        let shooter = Shooter::new(&p, budget, false).expect("shooter");
+        assert!(shooter.working_bytes() <= 2 * 24 * n + 8 * n + budget);
+        assert!((n * n * 8) / shooter.working_bytes().max(1) > 1000);
+        // Independent truth: Jacobi with O(band) products on the same operator.
+        let jacobi = SolverKind::Jacobi
+            .build(&SolverOptions {
+                tolerance: 1e-10,
+                ..SolverOptions::default()
+            })
+            .solve(&p)
+            .expect("jacobi");
+        let d = rel_diff(&s.radiosity, &jacobi.radiosity);
+        assert!(
+            d < 1e-5,
+            "100k ring: shooting vs jacobi {d:.3e}, residual {:.3e}",
+            s.residual
+        );
+        println!(
+            "100k ring: {} shots, cache {} hits / {} misses, residual {:.2e}",
+            report.shots, report.cache_hits, report.cache_misses, s.residual
+        );
+    }
+
+    #[test]
+    fn the_cache_changes_time_only() {
+        let mut rng = SplitMix64::new(903);
+        let area = random_areas(50, 10.0, &mut rng);
+        let f = random_reciprocal(&area, 1.0, &mut rng);
+        let csr = crate::sparse::CsrOperator::from_dense(&f, 0.0);
+        let sys = random_system(f, area, 0.9, 11);
+        let p = Problem::new(&csr, &sys.rho, &sys.e, &sys.area).expect("problem");
+        let run = |cache_bytes| {
+            ShootingSolver {
+                tolerance: 1e-10,
+                cache_bytes,
+                ..ShootingSolver::default()
+            }
+            .solve_with_report(&p, &mut NoObserver)
+            .expect("shooting")
+        };
+        let (a, ra) = run(0);
+        let (b, rb) = run(40 * 8 * 50);
+        assert_eq!(a.radiosity, b.radiosity);
+        assert_eq!(ra.cache_hits, 0);
+        assert!(
+            rb.cache_hits > 0 && rb.cache_peak_bytes <= 40 * 8 * 50,
+            "{rb:?}"
+        );
+        assert_eq!(rb.cache_hits + rb.cache_misses, rb.shots);
+    }
+}
