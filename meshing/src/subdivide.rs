@@ -873,4 +873,110 @@ mod tests {
             );
         }
     }
+
+    fn no_creases(max_edge: f64) -> MeshOptions {
+        MeshOptions {
+            max_edge,
+            crease_angle_deg: 180.0,
+            ..MeshOptions::default()
+        }
+    }
+
+    #[test]
+    fn box_grids_agree_on_every_edge() {
+        // A 2 x 1 x 0.5 box as one surface at max_edge 0.3: edge counts 7, 4 and 2 along x, y
+        // and z, so 2 (7*4 + 7*2 + 4*2) = 100 quads, and the closed surface has no boundary.
+        let faces: Vec<Vec<[f64; 3]>> = unit_cube_faces()
+            .into_iter()
+            .map(|f| {
+                f.into_iter()
+                    .map(|p| [2.0 * p[0], p[1], 0.5 * p[2]])
+                    .collect()
+            })
+            .collect();
+        let refs: Vec<&[[f64; 3]]> = faces.iter().map(|f| &f[..]).collect();
+        let s = [surface(&refs)];
+        assert_eq!(estimate_patch_count(&s, 0.3), 100);
+        let mesh = mesh_surfaces(&s, &no_creases(0.3)).unwrap();
+        assert_eq!(mesh.patches.len(), 100);
+        assert!(mesh.patches.iter().all(|p| p.corner_count == 4));
+        assert_eq!(boundary_length(&mesh, "box"), 0.0);
+        // Euler characteristic of a sphere: V - E + F = 2, with E = 4 F / 2 for quads.
+        assert_eq!(mesh.vertices.len() as i64 - 2 * 100 + 100, 2);
+        assert!((mesh.total_area() - 2.0 * (2.0 + 1.0 + 0.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn chords_that_over_refine_fall_back_to_triangles() {
+        // A quad with opposite edges 10 and 1, topped by a column of 20 unit squares: the
+        // squares would inherit 100 divisions across a unit edge, so triangles are used instead.
+        let mut faces: Vec<Vec<[f64; 3]>> = vec![vec![
+            [0.0, 0.0, 0.0],
+            [10.0, 0.0, 0.0],
+            [10.0, 1.0, 0.0],
+            [9.0, 1.0, 0.0],
+        ]];
+        for k in 1..=20 {
+            let y = k as f64;
+            faces.push(vec![
+                [9.0, y, 0.0],
+                [10.0, y, 0.0],
+                [10.0, y + 1.0, 0.0],
+                [9.0, y + 1.0, 0.0],
+            ]);
+        }
+        let refs: Vec<&[[f64; 3]]> = faces.iter().map(|f| &f[..]).collect();
+        let s = [surface(&refs)];
+        let mesh = mesh_surfaces(&s, &options(0.1)).unwrap();
+        assert!(mesh.patches.iter().all(|p| p.corner_count == 3));
+        let area = 5.5 + 20.0;
+        assert!((mesh.total_area() - area).abs() < 1e-12 * area);
+        assert!(longest_patch_edge(&mesh) <= 0.1 * (1.0 + 1e-12));
+        let outline = 10.0 + 21.0 + 1.0 + 20.0 + 81f64.sqrt().hypot(1.0);
+        let b = boundary_length(&mesh, "column");
+        assert!(
+            (b - outline).abs() < 1e-12 * outline,
+            "boundary {b} vs {outline}"
+        );
+    }
+
+    #[test]
+    fn three_faces_on_one_edge_share_its_points() {
+        // A fin: three triangles around the edge x in [0, 1] (a non-manifold edge).
+        let faces: Vec<Vec<[f64; 3]>> = (0..3)
+            .map(|k| {
+                let t = k as f64 * 2.0 * std::f64::consts::PI / 3.0;
+                vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.3, t.cos(), t.sin()]]
+            })
+            .collect();
+        let refs: Vec<&[[f64; 3]]> = faces.iter().map(|f| &f[..]).collect();
+        let mesh = mesh_surfaces(&[surface(&refs)], &no_creases(0.07)).unwrap();
+        let on_edge = |p: &Patch| -> Vec<u32> {
+            p.corners()
+                .iter()
+                .copied()
+                .filter(|&c| {
+                    let v = mesh.vertices[c as usize];
+                    v.y == 0.0 && v.z == 0.0
+                })
+                .collect()
+        };
+        let mut per_face: Vec<std::collections::BTreeSet<u32>> = vec![Default::default(); 3];
+        for p in &mesh.patches {
+            let k = [0, 1, 2]
+                .into_iter()
+                .min_by(|&a, &b| {
+                    let n = |k: usize| faces[k][2];
+                    let d = |k: usize| p.centroid.distance(DVec3::from_array(n(k)));
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap();
+            per_face[k].extend(on_edge(p));
+        }
+        assert!(per_face[0].len() > 2, "the shared edge was split");
+        assert_eq!(per_face[0], per_face[1]);
+        assert_eq!(per_face[0], per_face[2]);
+        let area = 3.0 * 0.5;
+        assert!((mesh.total_area() - area).abs() < 1e-12 * area);
+    }
 }
