@@ -6,10 +6,16 @@
 //! [`FormFactorMethod`]; [`compute_dense`] fills the whole matrix in parallel, and
 //! [`OnDemandRows`] serves rows lazily to solvers that need only one row at a time.
 
+pub mod analytic;
+pub mod closed_form;
+pub mod hemicube;
 pub mod monte_carlo;
 
+use meshing::Mesh;
 use rayon::prelude::*;
 use solvers::{DenseMatrix, FormFactorOperator};
+
+use crate::trace::TraceMesh;
 
 /// What a method knows about the accuracy of one computed row.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -84,4 +90,95 @@ impl FormFactorOperator for OnDemandRows<'_> {
         out.fill(0.0);
         self.method.row(i, out);
     }
+}
+
+/// The closed set of form-factor methods the command line offers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FormFactorKind {
+    /// Monte Carlo ray casting ([`monte_carlo`]).
+    MonteCarlo,
+    /// The hemicube ([`hemicube`]).
+    Hemicube,
+    /// The exact kernel with shadow-ray visibility ([`analytic`]).
+    Analytic,
+}
+
+impl std::str::FromStr for FormFactorKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "montecarlo" | "monte-carlo" | "mc" => Ok(FormFactorKind::MonteCarlo),
+            "hemicube" => Ok(FormFactorKind::Hemicube),
+            "analytic" => Ok(FormFactorKind::Analytic),
+            _ => Err(format!("unknown form-factor method '{s}' (expected montecarlo, hemicube or analytic)")),
+        }
+    }
+}
+
+impl std::fmt::Display for FormFactorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            FormFactorKind::MonteCarlo => "montecarlo",
+            FormFactorKind::Hemicube => "hemicube",
+            FormFactorKind::Analytic => "analytic",
+        })
+    }
+}
+
+/// A form-factor method and every parameter any method takes (each method reads its own).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FormFactorParams {
+    pub kind: FormFactorKind,
+    /// Monte Carlo: rays per patch.
+    pub rays_per_patch: usize,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Hemicube: resolution of the top face in pixels.
+    pub hemicube_res: usize,
+    /// Analytic: shadow rays per patch pair for the visibility fraction.
+    pub visibility_samples: usize,
+}
+
+impl Default for FormFactorParams {
+    fn default() -> Self {
+        FormFactorParams {
+            kind: FormFactorKind::MonteCarlo,
+            rays_per_patch: 1024,
+            seed: 1,
+            hemicube_res: 256,
+            visibility_samples: 16,
+        }
+    }
+}
+
+/// The method `params` names, over `mesh` traced by `trace`.
+///
+/// # Errors
+/// A parameter the method rejects (e.g. an odd hemicube resolution).
+pub fn make_method<'a>(
+    params: &FormFactorParams,
+    mesh: &'a Mesh,
+    trace: &'a TraceMesh,
+) -> Result<Box<dyn FormFactorMethod + 'a>, hemicube::HemicubeError> {
+    Ok(match params.kind {
+        FormFactorKind::Hemicube => Box::new(hemicube::Hemicube::new(
+            mesh,
+            hemicube::HemicubeOptions { resolution: params.hemicube_res, ..Default::default() },
+        )?),
+        FormFactorKind::MonteCarlo => Box::new(monte_carlo::MonteCarlo::new(
+            mesh,
+            trace,
+            monte_carlo::MonteCarloParams { rays_per_patch: params.rays_per_patch, seed: params.seed },
+        )),
+        FormFactorKind::Analytic => Box::new(analytic::Analytic::new(
+            mesh,
+            trace,
+            analytic::AnalyticParams {
+                visibility_samples: params.visibility_samples,
+                seed: params.seed,
+                ..Default::default()
+            },
+        )),
+    })
 }

@@ -1,0 +1,914 @@
+//! Hemicube form factors (Cohen & Greenberg 1985, "The hemi-cube: a radiosity solution for
+//! complex environments").
+//!
+//! A unit hemicube sits at the shooter's centroid, oriented by its normal: a full top face
+//! (`z = 1`, `res x res` pixels) and four half side faces (`res x res/2`). Every other patch is
+//! clipped to each face's frustum (the face's four edges, a near plane, and so the hemicube's
+//! base plane: patches crossing it are cut, not dropped), projected, and scan-converted into a
+//! z-buffered item buffer. Pixel `p` carries its exact delta form factor `dF_p`, the
+//! differential-area-to-pixel factor whose midpoint values are `dA / (pi (x^2+y^2+1)^2)`
+//! (top) and `z dA / (pi (y^2+z^2+1)^2)` (sides), normalised so that all pixels sum to 1.
+//! Then `F_ij = sum of dF_p over pixels showing j`, and `sum_j F_ij = 1 - (weight of pixels
+//! seeing nothing or a back face)` holds to rounding: exactly 1 in a closed scene.
+//!
+//! Rasterisation samples pixel centres with a half-open (top-left) rule on canonically ordered
+//! edges, so patches sharing an edge neither overlap nor leave gaps. A receiver whose back faces
+//! the eye is black but still occludes: it is written to the z-buffer as "absorbed".
+//!
+//! Known errors and their mitigation:
+//! - **Aliasing**: coverage by pixel centres errs by up to the weight of a receiver's boundary
+//!   pixels: about `4/k` relative for a receiver `k` pixels across with pixel-aligned edges
+//!   (the worst case, common in axis-aligned scenes), much less for skew edges; `O(1/res)`.
+//!   With `analytic_kernel` (Baum, Rushmeier & Winget 1989, "Improving radiosity solutions
+//!   through the use of analytically determined form-factors") every seen receiver gets the
+//!   exact point-to-polygon factor at the eye point times the visible fraction the pixels saw
+//!   (clamped to 1), so unoccluded receivers carry no aliasing and only partial occlusion is
+//!   pixel-limited. [`RowEstimate::error`] reports half the weight of the largest entry's
+//!   boundary pixels (rescaled with its entry), a conservative bound on the pixel error.
+//! - **Point-to-area**: the hemicube gives `F_{dA_i -> A_j}` at the eye point, not the area
+//!   average; the relative error grows as `(diameter_i / distance)^2` (about 2% for unit
+//!   squares 5 apart). Receivers whose bounding sphere comes within `near_field_factor`
+//!   shooter diameters of the shooter's centroid get the exact unoccluded polygon-to-polygon
+//!   factor ([`super::analytic::polygon_to_polygon`]) times the visible fraction instead.
+//! - **Visibility from the eye points only**: occlusion is sampled at the centroid (or at
+//!   `shooter_samples^2` stratified points per fan triangle, averaged: sub-hemicubes), so
+//!   shadows that vary across a large shooter are approximated by the centroid's view (a
+//!   patch whose centroid is buried under a block sees nothing at all).
+//!
+//! Closure: with `near_field_factor = 0` and `analytic_kernel = false` (the classic method),
+//! `sum_j F_ij` equals the weight of the pixels that see a front face, exactly 1 to rounding
+//! in a closed scene. The corrections trade that identity for accuracy per entry; the row sum
+//! is reported in [`RowEstimate::row_sum`] (within 0.5% of 1 in the closed-scene tests).
+//! Measured (tests/form_factors.rs `mod hemicube`): the exact kernel in the near field beats
+//! `4 x 4` sub-hemicubes per triangle by one to two orders of magnitude on touching and close
+//! pairs, at a small fraction of the cost, so sub-hemicubes are off by default.
+//!
+//! | parameter | meaning | default | effect on error and time |
+//! |---|---|---|---|
+//! | `resolution` | pixels along the top face's edge (even, 2..=8192) | 256 | aliasing ~ 1/res; time ~ res^2 per eye point |
+//! | `near_field_factor` | receivers within this many shooter diameters get the exact area kernel (0: off) | 5 | removes the point-to-area error near the shooter; time grows with the number of near pairs |
+//! | `analytic_kernel` | exact point kernel times visible fraction for every seen receiver | true | removes aliasing of unoccluded receivers; one point-to-polygon per seen receiver |
+//! | `shooter_samples` | sub-hemicubes: `s^2` eye points per fan triangle of the shooter | 1 | visibility and point-to-area error across the shooter; time ~ s^2 |
+//!
+//! Cost per row: one transform per mesh vertex, a clip per (patch, face) pair surviving a
+//! frustum outcode test, `O(covered pixels)` depth tests, and `3 res^2` pixels to clear and
+//! sum. Buffers are per thread and reused; rows do not depend on the thread that computes them.
+
+use std::cell::RefCell;
+use std::f64::consts::PI;
+
+use glam::{DVec2, DVec3};
+use meshing::Mesh;
+
+use super::analytic;
+use super::{FormFactorMethod, RowEstimate};
+use crate::sampling::orthonormal_basis;
+
+/// Default pixels along the top face's edge.
+pub const DEFAULT_RESOLUTION: usize = 256;
+/// Default near-field radius, in shooter diameters.
+pub const DEFAULT_NEAR_FIELD_FACTOR: f64 = 5.0;
+/// Relative tolerance asked of the exact kernel in the near field.
+const NEAR_FIELD_TOLERANCE: f64 = 1e-7;
+/// Largest accepted resolution (3 res^2 pixels per thread, 12 bytes each).
+const MAX_RESOLUTION: usize = 8192;
+/// Largest accepted `shooter_samples`.
+const MAX_SHOOTER_SAMPLES: u32 = 16;
+/// Item-buffer id of a pixel that sees nothing.
+const NOTHING: u32 = u32::MAX;
+/// Item-buffer id of a pixel that sees the (black) back of a patch.
+const ABSORBED: u32 = u32::MAX - 1;
+
+/// Parameters of [`Hemicube`]; see the module table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HemicubeOptions {
+    /// Pixels along the top face's edge; even, in 2..=8192.
+    pub resolution: usize,
+    /// Receivers whose bounding sphere comes closer to the shooter's centroid than this many
+    /// shooter diameters get the exact kernel times the hemicube's visible fraction; 0 turns
+    /// the correction off. Finite and >= 0.
+    pub near_field_factor: f64,
+    /// Sub-hemicubes: `s^2` stratified eye points per fan triangle of the shooter, averaged
+    /// (1: the centroid only). In 1..=16.
+    pub shooter_samples: u32,
+    /// Baum, Rushmeier & Winget (1989): every receiver the hemicube sees gets the exact
+    /// point-to-polygon kernel at the eye points times the visible fraction the pixels saw,
+    /// which removes the aliasing of unoccluded receivers. Off: the plain pixel sums.
+    pub analytic_kernel: bool,
+}
+
+impl Default for HemicubeOptions {
+    fn default() -> Self {
+        HemicubeOptions {
+            resolution: DEFAULT_RESOLUTION,
+            near_field_factor: DEFAULT_NEAR_FIELD_FACTOR,
+            shooter_samples: 1,
+            analytic_kernel: true,
+        }
+    }
+}
+
+/// Why a hemicube could not be set up.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum HemicubeError {
+    /// The resolution is odd, below 2 or above 8192.
+    #[error("hemicube resolution must be an even number of pixels in 2..=8192, got {resolution}")]
+    InvalidResolution { resolution: usize },
+    /// `near_field_factor` is negative or not finite.
+    #[error("hemicube near_field_factor must be finite and >= 0, got {value}")]
+    InvalidNearFieldFactor { value: f64 },
+    /// `shooter_samples` is 0 or above 16.
+    #[error("hemicube shooter_samples must be in 1..=16, got {value}")]
+    InvalidShooterSamples { value: u32 },
+    /// More patches than the item buffer's 32-bit ids can name.
+    #[error("the mesh has {patches} patches; the hemicube's item buffer names at most {max}")]
+    TooManyPatches { patches: usize, max: usize },
+}
+
+/// The hemicube method over a mesh.
+pub struct Hemicube<'m> {
+    mesh: &'m Mesh,
+    options: HemicubeOptions,
+    /// Normalised delta form factors of the top face, row-major `res x res`.
+    top_weights: Vec<f64>,
+    /// Normalised delta form factors of one side face, row-major `res/2 x res` (row 0 at the
+    /// base plane); the four sides share them by symmetry.
+    side_weights: Vec<f64>,
+    /// Per patch, the largest distance from its centroid to a corner.
+    radius: Vec<f64>,
+}
+
+impl<'m> Hemicube<'m> {
+    /// Sets up the method: validates the options and tabulates the pixels' delta form factors.
+    ///
+    /// # Errors
+    /// A [`HemicubeError`] naming the invalid option, or too many patches.
+    pub fn new(mesh: &'m Mesh, options: HemicubeOptions) -> Result<Hemicube<'m>, HemicubeError> {
+        let res = options.resolution;
+        if res < 2 || res % 2 != 0 || res > MAX_RESOLUTION {
+            return Err(HemicubeError::InvalidResolution { resolution: res });
+        }
+        if !(options.near_field_factor.is_finite() && options.near_field_factor >= 0.0) {
+            return Err(HemicubeError::InvalidNearFieldFactor {
+                value: options.near_field_factor,
+            });
+        }
+        if options.shooter_samples == 0 || options.shooter_samples > MAX_SHOOTER_SAMPLES {
+            return Err(HemicubeError::InvalidShooterSamples {
+                value: options.shooter_samples,
+            });
+        }
+        let max = ABSORBED as usize;
+        if mesh.patches.len() >= max {
+            return Err(HemicubeError::TooManyPatches {
+                patches: mesh.patches.len(),
+                max: max - 1,
+            });
+        }
+        let (top_weights, side_weights) = pixel_weights(res);
+        let radius = mesh
+            .patches
+            .iter()
+            .map(|p| {
+                p.corners()
+                    .iter()
+                    .map(|&c| mesh.vertices[c as usize].distance(p.centroid))
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        Ok(Hemicube {
+            mesh,
+            options,
+            top_weights,
+            side_weights,
+            radius,
+        })
+    }
+
+    /// The options in use.
+    pub fn options(&self) -> &HemicubeOptions {
+        &self.options
+    }
+
+    /// The corners of patch `j`.
+    fn polygon(&self, j: usize) -> Vec<DVec3> {
+        self.mesh.patches[j]
+            .corners()
+            .iter()
+            .map(|&c| self.mesh.vertices[c as usize])
+            .collect()
+    }
+
+    /// Rasterises the hemicube at `eye` for shooter `i` into the scratch buffers.
+    fn rasterize(&self, i: usize, eye: DVec3, frame: &Frame, s: &mut Scratch) {
+        let res = self.options.resolution;
+        s.depth.fill(0.0);
+        s.ids.fill(NOTHING);
+        s.local.clear();
+        s.local
+            .extend(self.mesh.vertices.iter().map(|&v| frame.local(v - eye)));
+        // Near plane: anything closer to the eye than this is ignored (it covers no pixel
+        // centre unless it touches the eye, i.e. lies in the shooter's plane).
+        let eps = 1e-9 * self.radius[i].max(f64::MIN_POSITIVE);
+        for (j, patch) in self.mesh.patches.iter().enumerate() {
+            if j == i {
+                continue;
+            }
+            let corners = patch.corners();
+            let mut pts = [DVec3::ZERO; 4];
+            let mut zmax = f64::NEG_INFINITY;
+            for (k, &c) in corners.iter().enumerate() {
+                pts[k] = s.local[c as usize];
+                zmax = zmax.max(pts[k].z);
+            }
+            if zmax <= 0.0 {
+                continue;
+            }
+            let pts = &pts[..corners.len()];
+            // Plane of j seen from the eye: n_j . (p - eye) = d for p on j.
+            let n_local = frame.local(patch.normal);
+            let d = n_local.dot(pts[0]);
+            let scale = pts.iter().map(|p| p.length()).fold(0.0, f64::max);
+            if d.abs() <= 1e-14 * scale {
+                continue; // edge-on: no area on the image
+            }
+            let id = if d < 0.0 { j as u32 } else { ABSORBED };
+            for face in FACES {
+                let w = res;
+                let h = if face == Face::Top { res } else { res / 2 };
+                let offset = face.offset(res);
+                let fpts: Vec<DVec3> = pts.iter().map(|&p| face.coords(p)).collect();
+                let Some(poly) = clip_to_frustum(&fpts, face, eps) else {
+                    continue;
+                };
+                let half = res as f64 / 2.0;
+                let vshift = if face == Face::Top { 1.0 } else { 0.0 };
+                let mut screen = [DVec2::ZERO; MAX_CLIPPED];
+                for (k, p) in poly.iter().enumerate() {
+                    screen[k] = DVec2::new((p.x / p.z + 1.0) * half, (p.y / p.z + vshift) * half);
+                }
+                // Inverse depth 1/w is affine in screen coordinates: with image coordinates
+                // (a, b) the ray is D = (a, b, 1) and w = d / (n . D).
+                let nf = face.coords(n_local);
+                let plane = DepthPlane {
+                    dx: nf.x / (half * d),
+                    dy: nf.y / (half * d),
+                    c: (nf.z - nf.x - vshift * nf.y) / d,
+                };
+                let target = Target {
+                    depth: &mut s.depth[offset..offset + w * h],
+                    ids: &mut s.ids[offset..offset + w * h],
+                    width: w,
+                    height: h,
+                };
+                scan_convex(
+                    &screen[..poly.len()],
+                    &plane,
+                    id,
+                    target,
+                    &mut s.span_lo,
+                    &mut s.span_hi,
+                );
+            }
+        }
+    }
+
+    /// Adds `weight * dF_p` of every pixel to its receiver in `out`, and half the weight of
+    /// each receiver's boundary pixels to `edge`.
+    fn accumulate(&self, s: &Scratch, weight: f64, out: &mut [f64], edge: &mut [f64]) {
+        let res = self.options.resolution;
+        let n = out.len();
+        for face in FACES {
+            let (w, h) = if face == Face::Top {
+                (res, res)
+            } else {
+                (res, res / 2)
+            };
+            let offset = face.offset(res);
+            let ids = &s.ids[offset..offset + w * h];
+            let weights = if face == Face::Top {
+                &self.top_weights
+            } else {
+                &self.side_weights
+            };
+            for y in 0..h {
+                for x in 0..w {
+                    let p = y * w + x;
+                    let id = ids[p];
+                    if id as usize >= n {
+                        continue;
+                    }
+                    let f = weight * weights[p];
+                    out[id as usize] += f;
+                    let boundary = (x > 0 && ids[p - 1] != id)
+                        || (x + 1 < w && ids[p + 1] != id)
+                        || (y > 0 && ids[p - w] != id)
+                        || (y + 1 < h && ids[p + w] != id);
+                    if boundary {
+                        edge[id as usize] += 0.5 * f;
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl FormFactorMethod for Hemicube<'_> {
+    fn name(&self) -> &'static str {
+        "hemicube"
+    }
+
+    fn len(&self) -> usize {
+        self.mesh.patches.len()
+    }
+
+    fn row(&self, i: usize, out: &mut [f64]) -> RowEstimate {
+        let n = self.mesh.patches.len();
+        let shooter = self.mesh.patches[i];
+        let (t, b) = orthonormal_basis(shooter.normal);
+        let frame = Frame {
+            t,
+            b,
+            n: shooter.normal,
+        };
+        let shooter_poly = self.polygon(i);
+        let eyes = eye_points(
+            &shooter_poly,
+            shooter.centroid,
+            self.options.shooter_samples,
+        );
+        SCRATCH.with(|cell| {
+            let mut s = cell.borrow_mut();
+            s.prepare(self.options.resolution, n);
+            let mut edge = std::mem::take(&mut s.edge);
+            for &(eye, weight) in &eyes {
+                self.rasterize(i, eye, &frame, &mut s);
+                self.accumulate(&s, weight, out, &mut edge);
+            }
+
+            let reach = self.options.near_field_factor * 2.0 * self.radius[i];
+            for (j, p) in self.mesh.patches.iter().enumerate() {
+                if j == i {
+                    continue;
+                }
+                let gap = p.centroid.distance(shooter.centroid) - self.radius[j];
+                let near = self.options.near_field_factor > 0.0 && gap < reach;
+                // Far receivers keep the pixel sum unless the analytic kernel is on; receivers
+                // no pixel saw stay at 0 (occluded, behind, or smaller than a pixel) unless near.
+                if !(near || self.options.analytic_kernel && out[j] > 0.0) {
+                    continue;
+                }
+                let mut corners = [DVec3::ZERO; 4];
+                for (k, &c) in p.corners().iter().enumerate() {
+                    corners[k] = self.mesh.vertices[c as usize];
+                }
+                let receiver = &corners[..p.corners().len()];
+                let point: f64 = eyes
+                    .iter()
+                    .map(|&(e, w)| w * analytic::point_to_polygon(e, shooter.normal, receiver))
+                    .sum();
+                // The visible fraction the hemicube saw; with no unoccluded point value to
+                // compare against (receiver grazing the eye points' horizon), assume visible.
+                let visible = if point > 1e-12 {
+                    (out[j] / point).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let kernel = if near {
+                    analytic::polygon_to_polygon(&shooter_poly, receiver, NEAR_FIELD_TOLERANCE).0
+                } else {
+                    point
+                };
+                let value = kernel * visible;
+                if out[j] > 0.0 {
+                    edge[j] *= value / out[j];
+                }
+                out[j] = value;
+            }
+
+            let mut row_sum = 0.0;
+            let mut largest = (0.0, 0.0);
+            for (f, e) in out.iter().zip(edge.iter()) {
+                row_sum += f;
+                if *f > largest.0 {
+                    largest = (*f, *e);
+                }
+            }
+            s.edge = edge;
+            RowEstimate {
+                error: largest.1,
+                row_sum,
+            }
+        })
+    }
+}
+
+/// The shooter's local frame: `(t, b, n)` right-handed.
+struct Frame {
+    t: DVec3,
+    b: DVec3,
+    n: DVec3,
+}
+
+impl Frame {
+    fn local(&self, v: DVec3) -> DVec3 {
+        DVec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.n))
+    }
+}
+
+/// One of the hemicube's five faces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Face {
+    Top,
+    PosX,
+    NegX,
+    PosY,
+    NegY,
+}
+
+const FACES: [Face; 5] = [Face::Top, Face::PosX, Face::NegX, Face::PosY, Face::NegY];
+
+impl Face {
+    /// Local `(x, y, z)` to face coordinates `(u, v, w)`: image axes `u`, `v` and depth `w`.
+    /// Side faces keep `v = z`, so their row 0 lies on the base plane.
+    fn coords(self, p: DVec3) -> DVec3 {
+        match self {
+            Face::Top => p,
+            Face::PosX => DVec3::new(p.y, p.z, p.x),
+            Face::NegX => DVec3::new(-p.y, p.z, -p.x),
+            Face::PosY => DVec3::new(-p.x, p.z, p.y),
+            Face::NegY => DVec3::new(p.x, p.z, -p.y),
+        }
+    }
+
+    /// Start of the face's pixels in the scratch buffers.
+    fn offset(self, res: usize) -> usize {
+        let side = res * res / 2;
+        match self {
+            Face::Top => 0,
+            Face::PosX => res * res,
+            Face::NegX => res * res + side,
+            Face::PosY => res * res + 2 * side,
+            Face::NegY => res * res + 3 * side,
+        }
+    }
+}
+
+/// Most vertices a quad can have after clipping by five planes.
+const MAX_CLIPPED: usize = 12;
+
+/// A polygon of at most [`MAX_CLIPPED`] vertices on the stack.
+#[derive(Clone, Copy)]
+struct SmallPoly {
+    v: [DVec3; MAX_CLIPPED],
+    len: usize,
+}
+
+impl SmallPoly {
+    fn iter(&self) -> std::slice::Iter<'_, DVec3> {
+        self.v[..self.len].iter()
+    }
+    fn len(&self) -> usize {
+        self.len
+    }
+}
+
+/// Clips a polygon in face coordinates to the face's frustum: `|u| <= w`, `-w <= v <= w` (top)
+/// or `0 <= v <= w` (sides: the base plane), and `w >= eps`. `None` if nothing is left.
+///
+/// Intersections are computed from the inside endpoint of an edge, so two polygons sharing an
+/// edge get bitwise the same clipped vertices and the fill rule keeps them gap-free.
+fn clip_to_frustum(pts: &[DVec3], face: Face, eps: f64) -> Option<SmallPoly> {
+    let planes: [fn(DVec3, f64) -> f64; 5] = [
+        |p, _| p.z - p.x,
+        |p, _| p.z + p.x,
+        |p, _| p.z - p.y,
+        |p, _| p.z + p.y,
+        |p, eps| p.z - eps,
+    ];
+    let side_bottom: fn(DVec3, f64) -> f64 = |p, _| p.y;
+    // Outcode rejection: all vertices outside one plane.
+    let mut all_inside = true;
+    for (k, plane) in planes.iter().enumerate() {
+        let f = if k == 3 && face != Face::Top {
+            side_bottom
+        } else {
+            *plane
+        };
+        let mut any_in = false;
+        for &p in pts {
+            if f(p, eps) >= 0.0 {
+                any_in = true;
+            } else {
+                all_inside = false;
+            }
+        }
+        if !any_in {
+            return None;
+        }
+    }
+    let mut cur = SmallPoly {
+        v: [DVec3::ZERO; MAX_CLIPPED],
+        len: pts.len(),
+    };
+    cur.v[..pts.len()].copy_from_slice(pts);
+    if all_inside {
+        return Some(cur);
+    }
+    for (k, plane) in planes.iter().enumerate() {
+        let f = if k == 3 && face != Face::Top {
+            side_bottom
+        } else {
+            *plane
+        };
+        let mut next = SmallPoly {
+            v: [DVec3::ZERO; MAX_CLIPPED],
+            len: 0,
+        };
+        let m = cur.len;
+        for a in 0..m {
+            let p = cur.v[a];
+            let q = cur.v[(a + 1) % m];
+            let (dp, dq) = (f(p, eps), f(q, eps));
+            if dp >= 0.0 {
+                next.v[next.len] = p;
+                next.len += 1;
+            }
+            if (dp >= 0.0) != (dq >= 0.0) && next.len < MAX_CLIPPED {
+                let x = if dp >= 0.0 {
+                    p + (q - p) * (dp / (dp - dq))
+                } else {
+                    q + (p - q) * (dq / (dq - dp))
+                };
+                next.v[next.len] = x;
+                next.len += 1;
+            }
+        }
+        if next.len < 3 {
+            return None;
+        }
+        cur = next;
+    }
+    Some(cur)
+}
+
+/// Inverse depth `1/w = dx * sx + dy * sy + c` over screen coordinates.
+struct DepthPlane {
+    dx: f64,
+    dy: f64,
+    c: f64,
+}
+
+/// One face's slice of the item and depth buffers.
+struct Target<'a> {
+    depth: &'a mut [f64],
+    ids: &'a mut [u32],
+    width: usize,
+    height: usize,
+}
+
+/// Scan-converts a convex polygon (screen coordinates, either winding) at pixel centres with a
+/// half-open rule: rows with centre `y` in `[ymin, ymax)` of each edge, pixels with centre `x`
+/// in `[x_left, x_right)`. Edge intersections are computed from the endpoint that sorts first,
+/// so a shared edge yields the same `x` in both of its polygons.
+fn scan_convex(
+    pts: &[DVec2],
+    plane: &DepthPlane,
+    id: u32,
+    target: Target<'_>,
+    lo: &mut [f64],
+    hi: &mut [f64],
+) {
+    let (ymin, ymax) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.y), b.max(p.y))
+        });
+    let row_start = |y: f64| ((y - 0.5).ceil().max(0.0) as usize).min(target.height);
+    let (r0, r1) = (row_start(ymin), row_start(ymax));
+    if r0 >= r1 {
+        return;
+    }
+    lo[r0..r1].fill(f64::INFINITY);
+    hi[r0..r1].fill(f64::NEG_INFINITY);
+    let m = pts.len();
+    for k in 0..m {
+        let (mut a, mut b) = (pts[k], pts[(k + 1) % m]);
+        if (b.y, b.x) < (a.y, a.x) {
+            std::mem::swap(&mut a, &mut b);
+        }
+        if a.y == b.y {
+            continue;
+        }
+        let slope = (b.x - a.x) / (b.y - a.y);
+        for r in row_start(a.y)..row_start(b.y) {
+            let x = a.x + ((r as f64 + 0.5) - a.y) * slope;
+            lo[r] = lo[r].min(x);
+            hi[r] = hi[r].max(x);
+        }
+    }
+    let w = target.width;
+    let col = |x: f64| ((x - 0.5).ceil().max(0.0) as usize).min(w);
+    for r in r0..r1 {
+        if !(lo[r] < hi[r]) {
+            continue;
+        }
+        let (c0, c1) = (col(lo[r]), col(hi[r]));
+        let yc = r as f64 + 0.5;
+        let row_base = plane.dy * yc + plane.c;
+        let depth = &mut target.depth[r * w + c0..r * w + c1];
+        let ids = &mut target.ids[r * w + c0..r * w + c1];
+        for (k, (z, item)) in depth.iter_mut().zip(ids.iter_mut()).enumerate() {
+            let inv = plane.dx * ((c0 + k) as f64 + 0.5) + row_base;
+            if inv > *z {
+                *z = inv;
+                *item = id;
+            }
+        }
+    }
+}
+
+/// Per-thread buffers, reused across rows.
+#[derive(Default)]
+struct Scratch {
+    resolution: usize,
+    /// Inverse depth per pixel (0: nothing), all five faces back to back.
+    depth: Vec<f64>,
+    ids: Vec<u32>,
+    /// Mesh vertices in the shooter's frame, relative to the eye.
+    local: Vec<DVec3>,
+    span_lo: Vec<f64>,
+    span_hi: Vec<f64>,
+    /// Boundary weight per receiver.
+    edge: Vec<f64>,
+}
+
+impl Scratch {
+    fn prepare(&mut self, res: usize, n: usize) {
+        if self.resolution != res {
+            let pixels = 3 * res * res;
+            self.depth = vec![0.0; pixels];
+            self.ids = vec![NOTHING; pixels];
+            self.span_lo = vec![0.0; res];
+            self.span_hi = vec![0.0; res];
+            self.resolution = res;
+        }
+        self.edge.clear();
+        self.edge.resize(n, 0.0);
+    }
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Normalised delta form factors of the top face and of one side face.
+///
+/// Each pixel gets its exact differential-area-to-rectangle factor (inclusion-exclusion over
+/// the corner formulas), so only the normalisation's rounding separates the sum from 1.
+fn pixel_weights(res: usize) -> (Vec<f64>, Vec<f64>) {
+    // Top (plane z = 1): factor of [0, x] x [0, y], odd in x and in y.
+    let top = |x: f64, y: f64| {
+        let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
+        (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * PI)
+    };
+    // Side (plane x = 1): factor of u in [0, a], z in [0, b], odd in a.
+    let side = |a: f64, b: f64| {
+        let s = (1.0 + b * b).sqrt();
+        (a.atan() - (a / s).atan() / s) / (2.0 * PI)
+    };
+    let step = 2.0 / res as f64;
+    let edge = |k: usize| -1.0 + k as f64 * step;
+    let mut top_w = Vec::with_capacity(res * res);
+    for y in 0..res {
+        for x in 0..res {
+            let (x0, x1, y0, y1) = (edge(x), edge(x + 1), edge(y), edge(y + 1));
+            top_w.push(top(x1, y1) - top(x0, y1) - top(x1, y0) + top(x0, y0));
+        }
+    }
+    let mut side_w = Vec::with_capacity(res * res / 2);
+    for y in 0..res / 2 {
+        for x in 0..res {
+            let (a0, a1, b0, b1) = (edge(x), edge(x + 1), y as f64 * step, (y + 1) as f64 * step);
+            side_w.push(side(a1, b1) - side(a0, b1) - side(a1, b0) + side(a0, b0));
+        }
+    }
+    let total: f64 = top_w.iter().sum::<f64>() + 4.0 * side_w.iter().sum::<f64>();
+    for w in top_w.iter_mut().chain(side_w.iter_mut()) {
+        *w /= total;
+    }
+    (top_w, side_w)
+}
+
+/// Eye points on the shooter with weights summing to 1: the centroid for `s = 1`, else the
+/// centroids of the `s^2` congruent sub-triangles of each fan triangle, weighted by area.
+fn eye_points(poly: &[DVec3], centroid: DVec3, s: u32) -> Vec<(DVec3, f64)> {
+    if s <= 1 {
+        return vec![(centroid, 1.0)];
+    }
+    let sf = s as f64;
+    let mut pts = Vec::new();
+    let mut total = 0.0;
+    for k in 1..poly.len() - 1 {
+        let (a, b, c) = (poly[0], poly[k], poly[k + 1]);
+        let area = 0.5 * (b - a).cross(c - a).length();
+        let w = area / (sf * sf);
+        let at = |u: f64, v: f64| a + (b - a) * (u / sf) + (c - a) * (v / sf);
+        for i in 0..s {
+            for j in 0..s - i {
+                let (fi, fj) = (i as f64, j as f64);
+                pts.push((at(fi + 1.0 / 3.0, fj + 1.0 / 3.0), w));
+                if i + j + 1 < s {
+                    pts.push((at(fi + 2.0 / 3.0, fj + 2.0 / 3.0), w));
+                }
+            }
+        }
+        total += area;
+    }
+    for p in &mut pts {
+        p.1 /= total;
+    }
+    pts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use meshing::{Patch, SurfaceId};
+
+    fn quad_patch(v: &[DVec3], first: u32) -> Patch {
+        let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+        let area = (v[1] - v[0]).cross(v[2] - v[0]).length();
+        Patch {
+            corners: [first, first + 1, first + 2, first + 3],
+            corner_count: 4,
+            surface: SurfaceId(0),
+            area,
+            centroid: (v[0] + v[1] + v[2] + v[3]) / 4.0,
+            normal: n,
+        }
+    }
+
+    #[test]
+    fn pixel_weights_sum_to_one_and_match_the_top_face_total() {
+        let (top, side) = pixel_weights(64);
+        let sum: f64 = top.iter().sum::<f64>() + 4.0 * side.iter().sum::<f64>();
+        assert!((sum - 1.0).abs() < 1e-14, "sum {sum}");
+        // Top face of a unit hemicube: 4 G(1, 1) = (4 / pi) atan(1/sqrt 2) / sqrt 2.
+        let exact = 4.0 / PI * (1.0 / 2f64.sqrt()).atan() / 2f64.sqrt();
+        let t: f64 = top.iter().sum();
+        assert!((t - exact).abs() < 1e-13, "top {t} vs {exact}");
+        // Midpoint formula at the centre pixel of the top face agrees to O(pixel^2).
+        let c = top[32 * 64 + 32];
+        let x = 1.0 / 64.0;
+        let mid = (2.0 / 64.0f64).powi(2) / (PI * (2.0 * x * x + 1.0).powi(2));
+        assert!((c - mid).abs() < 1e-3 * mid, "{c} vs {mid}");
+    }
+
+    #[test]
+    fn eye_points_weights_and_mean() {
+        let sq = [DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y];
+        for s in 1..5 {
+            let e = eye_points(&sq, DVec3::new(0.5, 0.5, 0.0), s);
+            let w: f64 = e.iter().map(|p| p.1).sum();
+            let m: DVec3 = e.iter().map(|p| p.0 * p.1).sum();
+            assert!((w - 1.0).abs() < 1e-14, "s {s}: weights {w}");
+            assert!(
+                m.abs_diff_eq(DVec3::new(0.5, 0.5, 0.0), 1e-14),
+                "s {s}: mean {m}"
+            );
+            assert_eq!(e.len(), if s == 1 { 1 } else { 2 * (s * s) as usize });
+        }
+    }
+
+    #[test]
+    fn shared_edges_are_filled_once() {
+        // A square split along a skew diagonal into two triangles, and the square itself, must
+        // cover exactly the same pixels, none twice.
+        let (w, h) = (37, 29);
+        let sq = [
+            DVec2::new(3.3, 2.7),
+            DVec2::new(31.1, 4.2),
+            DVec2::new(29.6, 25.9),
+            DVec2::new(5.05, 23.3),
+        ];
+        let plane = DepthPlane {
+            dx: 0.0,
+            dy: 0.0,
+            c: 1.0,
+        };
+        let mut lo = vec![0.0; h];
+        let mut hi = vec![0.0; h];
+        let count = |polys: &[&[DVec2]], lo: &mut [f64], hi: &mut [f64]| {
+            let mut hits = vec![0u32; w * h];
+            for (k, p) in polys.iter().enumerate() {
+                let mut depth = vec![0.0; w * h];
+                let mut ids = vec![NOTHING; w * h];
+                let t = Target {
+                    depth: &mut depth,
+                    ids: &mut ids,
+                    width: w,
+                    height: h,
+                };
+                scan_convex(p, &plane, k as u32, t, lo, hi);
+                for (hit, id) in hits.iter_mut().zip(&ids) {
+                    *hit += (*id != NOTHING) as u32;
+                }
+            }
+            hits
+        };
+        let whole = count(&[&sq], &mut lo, &mut hi);
+        let t1 = [sq[0], sq[1], sq[2]];
+        let t2 = [sq[2], sq[3], sq[0]];
+        let halves = count(&[&t1, &t2], &mut lo, &mut hi);
+        assert!(halves.iter().all(|&c| c <= 1), "a pixel was filled twice");
+        assert_eq!(whole, halves);
+        let area = 0.5
+            * ((sq[1] - sq[0]).perp_dot(sq[2] - sq[0]) + (sq[2] - sq[0]).perp_dot(sq[3] - sq[0]));
+        let n: u32 = whole.iter().sum();
+        assert!(
+            (n as f64 - area).abs() < 0.1 * area,
+            "{n} pixels for area {area}"
+        );
+    }
+
+    #[test]
+    fn invalid_options_are_errors() {
+        let mesh = Mesh::default();
+        let bad = |o: HemicubeOptions| Hemicube::new(&mesh, o).err();
+        let d = HemicubeOptions::default();
+        assert_eq!(
+            bad(HemicubeOptions {
+                resolution: 255,
+                ..d
+            }),
+            Some(HemicubeError::InvalidResolution { resolution: 255 })
+        );
+        assert_eq!(
+            bad(HemicubeOptions { resolution: 0, ..d }),
+            Some(HemicubeError::InvalidResolution { resolution: 0 })
+        );
+        assert!(matches!(
+            bad(HemicubeOptions {
+                near_field_factor: f64::NAN,
+                ..d
+            }),
+            Some(HemicubeError::InvalidNearFieldFactor { .. })
+        ));
+        assert_eq!(
+            bad(HemicubeOptions {
+                shooter_samples: 0,
+                ..d
+            }),
+            Some(HemicubeError::InvalidShooterSamples { value: 0 })
+        );
+    }
+
+    #[test]
+    fn back_faces_occlude_and_absorb() {
+        // Shooter at the origin facing +z; a big square at z = 1 facing away (+z) hides a
+        // front-facing square at z = 2: both entries are 0.
+        let shooter = [
+            DVec3::new(-0.01, -0.01, 0.0),
+            DVec3::new(0.01, -0.01, 0.0),
+            DVec3::new(0.01, 0.01, 0.0),
+            DVec3::new(-0.01, 0.01, 0.0),
+        ];
+        let blocker: Vec<DVec3> = shooter.iter().map(|p| *p * 100.0 + DVec3::Z).collect();
+        let receiver: Vec<DVec3> = shooter
+            .iter()
+            .rev()
+            .map(|p| *p * 50.0 + 2.0 * DVec3::Z)
+            .collect();
+        let mut vertices = shooter.to_vec();
+        vertices.extend(&blocker);
+        vertices.extend(&receiver);
+        let patches = vec![
+            quad_patch(&shooter, 0),
+            quad_patch(&blocker, 4),
+            quad_patch(&receiver, 8),
+        ];
+        let mesh = Mesh::new(vertices, patches, vec![0..3]);
+        let hc = Hemicube::new(
+            &mesh,
+            HemicubeOptions {
+                resolution: 64,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut row = vec![0.0; 3];
+        let e = hc.row(0, &mut row);
+        assert_eq!(row, vec![0.0; 3], "row {row:?}");
+        assert_eq!(e.row_sum, 0.0);
+        // Without the blocker the receiver is seen.
+        let mut vertices = shooter.to_vec();
+        vertices.extend(&receiver);
+        let patches = vec![quad_patch(&shooter, 0), quad_patch(&receiver, 4)];
+        let mesh = Mesh::new(vertices, patches, vec![0..2]);
+        let hc = Hemicube::new(&mesh, HemicubeOptions::default()).unwrap();
+        let mut row = vec![0.0; 2];
+        hc.row(0, &mut row);
+        assert!(row[1] > 0.1, "row {row:?}");
+    }
+}
