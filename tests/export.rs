@@ -328,6 +328,26 @@ mod gltf_files {
     use super::*;
     use gltf::mesh::Semantic;
 
+    /// The vertex colours of a PLY export of `f`, read back by `ply-rs-bw`.
+    fn ply_colours(f: &Fixture) -> Vec<[u8; 3]> {
+        let tmp = tempfile::tempdir().unwrap();
+        let path =
+            &write_exports(tmp.path(), "c", &[ExportFormat::Ply], &f.input(), false).unwrap()[0];
+        let mut file = std::fs::File::open(path).unwrap();
+        let ply = ply_rs_bw::parser::Parser::<ply_rs_bw::ply::DefaultElement>::new()
+            .read_ply(&mut file)
+            .unwrap();
+        ply.payload["vertex"]
+            .iter()
+            .map(|e| {
+                ["red", "green", "blue"].map(|c| match e.get(c) {
+                    Some(ply_rs_bw::ply::Property::UChar(x)) => *x,
+                    other => panic!("{c}: {other:?}"),
+                })
+            })
+            .collect()
+    }
+
     /// Reads a float VEC3 accessor by hand from the imported buffers.
     fn vec3s(accessor: gltf::Accessor<'_>, buffers: &[gltf::buffer::Data]) -> Vec<[f32; 3]> {
         gltf::accessor::Iter::<[f32; 3]>::new(accessor, |b| Some(&buffers[b.index()].0[..]))
@@ -374,8 +394,9 @@ mod gltf_files {
         json
     }
 
-    /// Loads a glTF or GLB and checks every surface against the input.
-    fn check(path: &Path, f: &Fixture) {
+    /// Loads a glTF or GLB and checks every surface against the input and against
+    /// `ply_colours`, the red/green/blue read back from a PLY of the same input.
+    fn check(path: &Path, f: &Fixture, ply_colours: &[[u8; 3]]) {
         let (doc, buffers, _) =
             gltf::import(path).unwrap_or_else(|e| panic!("{} does not load: {e}", path.display()));
         let mesh = &f.mesh;
@@ -473,7 +494,7 @@ mod gltf_files {
                     f32s(f.vertex_irradiance[v]),
                     "_IRRADIANCE of {v}"
                 );
-                let want8 = expected_srgb8(f.vertex_radiosity[v], f.exposure);
+                let want8 = ply_colours[v];
                 for k in 0..3 {
                     let linear = (f.exposure * f.vertex_radiosity[v][k]).clamp(0.0, 1.0);
                     let c = f64::from(colors[l][k]);
@@ -533,8 +554,9 @@ mod gltf_files {
             ["small scene.bin", "small scene.glb", "small scene.gltf"],
             "no temporary file left"
         );
-        check(&written[0], &f);
-        check(&written[2], &f);
+        let colours = ply_colours(&f);
+        check(&written[0], &f, &colours);
+        check(&written[2], &f, &colours);
         let json = raw_json(&written[0]);
         assert_eq!(json["buffers"][0]["uri"], "small%20scene.bin");
         // Small surfaces use 16-bit indices.
@@ -552,7 +574,7 @@ mod gltf_files {
         f.names.truncate(1);
         let dir = check_dir("gltf-large");
         let written = write_exports(&dir, "grid", &[ExportFormat::Glb], &f.input(), false).unwrap();
-        check(&written[0], &f);
+        check(&written[0], &f, &ply_colours(&f));
         let (doc, _, _) = gltf::import(&written[0]).unwrap();
         let idx = doc.meshes().next().unwrap().primitives().next().unwrap();
         assert_eq!(
