@@ -34,7 +34,11 @@ use std::f64::consts::PI;
 
 use glam::{DVec2, DVec3};
 
+use meshing::Mesh;
+
+use super::{FormFactorMethod, RowEstimate};
 use crate::sampling::{uniform_triangle, Pcg32};
+use crate::trace::TraceMesh;
 
 /// Newell's normal scaled by twice the polygon's area.
 fn area_vector(polygon: &[DVec3]) -> DVec3 {
@@ -244,6 +248,26 @@ pub fn area_times_form_factor(a: &[DVec3], b: &[DVec3], tolerance: f64) -> (f64,
     };
     let scale2 = size * size;
     (s.max(0.0) * scale2, err * scale2)
+}
+
+/// The parts of convex polygons `a` and `b` in front of each other's planes (the only parts
+/// that exchange power), or `None` if they do not see each other at all.
+pub fn front_parts(a: &[DVec3], b: &[DVec3]) -> Option<(Vec<DVec3>, Vec<DVec3>)> {
+    let (va, vb) = (area_vector(a), area_vector(b));
+    if a.len() < 3 || b.len() < 3 || va.length() == 0.0 || vb.length() == 0.0 {
+        return None;
+    }
+    let size = a
+        .iter()
+        .chain(b)
+        .map(|p| (*p - a[0]).abs().max_element())
+        .fold(0.0, f64::max);
+    let eps = 1e-13 * size;
+    let ac = clip_to_halfspace(a, b[0], vb.normalize(), eps);
+    let bc = clip_to_halfspace(b, a[0], va.normalize(), eps);
+    let floor = 1e-24 * size * size;
+    (ac.len() >= 3 && bc.len() >= 3 && polygon_area(&ac) > floor && polygon_area(&bc) > floor)
+        .then_some((ac, bc))
 }
 
 /// Gap between the bounding spheres (about the vertex centroids) over the larger radius.
@@ -625,6 +649,153 @@ pub fn polygon_to_polygon_mc(a: &[DVec3], b: &[DVec3], samples: usize, seed: u64
     }
     let n = strata;
     (sum / n, var.sqrt() / n)
+}
+
+/// Parameters of [`Analytic`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AnalyticParams {
+    /// Relative error target of the unoccluded kernel, per pair.
+    pub tolerance: f64,
+    /// Shadow rays per pair, rounded down to a square `k x k` (at least 1).
+    pub visibility_samples: usize,
+    /// Seed of the jittered ray end points.
+    pub seed: u64,
+}
+
+impl Default for AnalyticParams {
+    fn default() -> Self {
+        AnalyticParams {
+            tolerance: 1e-9,
+            visibility_samples: 16,
+            seed: 0,
+        }
+    }
+}
+
+/// The exact kernel times a shadow-ray visibility fraction, pair by pair.
+///
+/// `F_ij = F_ij^exact * V_ij` with `V_ij` the fraction of `k^2` segments between stratified
+/// points of the mutually visible parts of i and j that no other patch blocks (Wallace,
+/// Elmquist & Haines 1989). The rays of a pair are seeded by the unordered pair, so
+/// `A_i F_ij = A_j F_ji` holds to rounding even with occlusion. Pairs with every ray clear get
+/// the exact value; the visibility of partially blocked pairs has binomial error
+/// `sqrt(V (1 - V) / k^2)` and is exact only in the limit (a blocker missed by every ray goes
+/// unseen: raise `visibility_samples` for small occluders).
+pub struct Analytic<'a> {
+    mesh: &'a Mesh,
+    trace: &'a TraceMesh,
+    params: AnalyticParams,
+}
+
+impl<'a> Analytic<'a> {
+    /// The method over `mesh`, with shadow rays in `trace` (built from the same mesh).
+    pub fn new(mesh: &'a Mesh, trace: &'a TraceMesh, params: AnalyticParams) -> Self {
+        Analytic {
+            mesh,
+            trace,
+            params,
+        }
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> AnalyticParams {
+        self.params
+    }
+
+    /// The corners of patch `i`.
+    fn polygon(&self, i: usize) -> Vec<DVec3> {
+        self.mesh.patches[i]
+            .corners()
+            .iter()
+            .map(|&c| self.mesh.vertices[c as usize])
+            .collect()
+    }
+
+    /// Whether every corner of patch `j` is on or behind the plane of patch `i`.
+    fn behind(&self, i: usize, j: usize) -> bool {
+        let pi = &self.mesh.patches[i];
+        let pj = &self.mesh.patches[j];
+        let scale = (pj.area + pi.area).sqrt();
+        pj.corners()
+            .iter()
+            .all(|&c| pi.normal.dot(self.mesh.vertices[c as usize] - pi.centroid) <= 1e-12 * scale)
+    }
+
+    /// `(F_ij, its estimated absolute error)`.
+    pub fn pair(&self, i: usize, j: usize) -> (f64, f64) {
+        if i == j || self.behind(i, j) || self.behind(j, i) {
+            return (0.0, 0.0);
+        }
+        let (a, b) = (self.polygon(i), self.polygon(j));
+        let (f, err) = polygon_to_polygon(&a, &b, self.params.tolerance);
+        if f == 0.0 {
+            return (0.0, 0.0);
+        }
+        let Some((ac, bc)) = front_parts(&a, &b) else {
+            return (f, err);
+        };
+        // The same rays for (i, j) and (j, i): seeded by the unordered pair, end points in a
+        // fixed order.
+        let (lo, hi) = (i.min(j), i.max(j));
+        let (plo, phi) = if i == lo { (&ac, &bc) } else { (&bc, &ac) };
+        let n = self.mesh.patches.len() as u64;
+        let mut rng = Pcg32::new(self.params.seed, lo as u64 * n + hi as u64);
+        let k = ((self.params.visibility_samples.max(1) as f64).sqrt() as usize).max(1);
+        let rays = k * k;
+        let (cdf_lo, cdf_hi) = (fan_cdf(plo), fan_cdf(phi));
+        // Strata on both ends, paired through a random permutation.
+        let mut perm: Vec<usize> = (0..rays).collect();
+        for s in (1..rays).rev() {
+            perm.swap(s, rng.below(s as u32 + 1) as usize);
+        }
+        let stratum = |s: usize, rng: &mut Pcg32| {
+            DVec2::new(
+                ((s % k) as f64 + rng.next_f64()) / k as f64,
+                ((s / k) as f64 + rng.next_f64()) / k as f64,
+            )
+        };
+        let mut clear = 0usize;
+        for (s, &t) in perm.iter().enumerate() {
+            let p = polygon_point(plo, &cdf_lo, stratum(s, &mut rng));
+            let q = polygon_point(phi, &cdf_hi, stratum(t, &mut rng));
+            if self.trace.visible(p, lo as u32, q, hi as u32) {
+                clear += 1;
+            }
+        }
+        if clear == rays {
+            return (f, err);
+        }
+        let v = clear as f64 / rays as f64;
+        // Binomial standard error, kept above zero for fully blocked pairs (which may still
+        // see each other through gaps the rays missed).
+        let se = ((v * (1.0 - v)).max(1.0 / rays as f64) / rays as f64).sqrt();
+        (f * v, f * se + err * v)
+    }
+}
+
+impl FormFactorMethod for Analytic<'_> {
+    fn name(&self) -> &'static str {
+        "analytic"
+    }
+
+    fn len(&self) -> usize {
+        self.mesh.patches.len()
+    }
+
+    fn row(&self, i: usize, out: &mut [f64]) -> RowEstimate {
+        let mut estimate = RowEstimate::default();
+        let mut largest = 0.0;
+        for (j, slot) in out.iter_mut().enumerate() {
+            let (f, err) = self.pair(i, j);
+            *slot = f;
+            estimate.row_sum += f;
+            if f > largest {
+                largest = f;
+                estimate.error = err;
+            }
+        }
+        estimate
+    }
 }
 
 #[cfg(test)]

@@ -17,8 +17,8 @@ fn positive(values: &[f64]) -> bool {
 /// Aligned parallel equal rectangles `a x b`, facing each other at distance `c` (Howell C-11;
 /// Hamilton & Morgan 1952).
 ///
-/// With `X = a/c`, `Y = b/c`: `F = 2/(pi X Y) [ln sqrt((1+X^2)(1+Y^2)/(1+X^2+Y^2))
-/// + X sqrt(1+Y^2) atan(X/sqrt(1+Y^2)) + Y sqrt(1+X^2) atan(Y/sqrt(1+X^2)) - X atan X - Y atan Y]`.
+/// With `X = a/c`, `Y = b/c`: `F = 2/(pi X Y) [ln sqrt((1+X^2)(1+Y^2)/(1+X^2+Y^2)) +
+/// X sqrt(1+Y^2) atan(X/sqrt(1+Y^2)) + Y sqrt(1+X^2) atan(Y/sqrt(1+X^2)) - X atan X - Y atan Y]`.
 /// The bracket cancels to `O(X^2 Y^2)` from terms of `O(X^2 + Y^2)`, so for `X^2 + Y^2 <= 0.05`
 /// the double-integral series `F = (X Y / pi) sum_k (-1)^k (k+1) sum_m C(k,m) mu_m mu_{k-m}
 /// X^{2m} Y^{2(k-m)}`, `mu_m = 2/((2m+1)(2m+2))` is used instead; above it the differences
