@@ -6,6 +6,7 @@
 //! `(I - diag(rho) F) B = E`) → [`export`] (per-vertex radiosity to PLY/glTF, the JSON report).
 //! [`pipeline`] strings the stages together; the binary is a thin CLI over it.
 
+pub mod bench;
 pub mod color;
 pub mod export;
 pub mod form_factor;
@@ -14,6 +15,7 @@ pub mod reference;
 pub mod sampling;
 pub mod scene;
 pub mod trace;
+pub mod viewfactors;
 
 pub use meshing;
 pub use solvers;

@@ -1,1 +1,433 @@
-fn main() {}
+//! The `radiosity` command line: a thin layer over [`radiosity::pipeline`].
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+
+use radiosity::export::{self, ExportFormat};
+use radiosity::form_factor::{FormFactorKind, FormFactorParams};
+use radiosity::pipeline::{self, Progress, SolveOptions};
+use radiosity::scene::{self, Scene};
+use radiosity::solvers::{SolverKind, SolverOptions};
+
+/// Finite-element radiosity: scene in, per-vertex radiosity out.
+///
+/// With no arguments, solves the built-in Cornell box and writes its outputs to out/.
+#[derive(Parser, Debug)]
+#[command(name = "radiosity", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Solve a scene (JSON scene file or OBJ; default: the built-in Cornell box).
+    Solve(SolveArgs),
+    /// Surface-to-surface view factors F_AB with closure and reciprocity checks.
+    Viewfactors(ViewfactorArgs),
+    /// Print benchmark tables: ray throughput, form-factor rows per second, solver speed against error.
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+struct SolveArgs {
+    /// Scene file (.json or .obj); omitted: the built-in Cornell box.
+    scene: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Longest patch edge in scene units (overrides the scene's meshing.max_edge).
+    #[arg(long)]
+    max_edge: Option<f64>,
+    #[command(flatten)]
+    ff: FormFactorArgs,
+    /// Solver: gauss-seidel, jacobi, lu, shooting, krylov (see radiosity::solvers' module docs).
+    #[arg(long, default_value = "gauss-seidel")]
+    solver: SolverKind,
+    /// Stop at this relative residual (shooting: unshot fraction of emitted power).
+    #[arg(long, default_value_t = 1e-6)]
+    tolerance: f64,
+    /// Iteration (sweep) cap for Jacobi, Gauss-Seidel and Krylov.
+    #[arg(long, default_value_t = 10_000)]
+    max_iterations: usize,
+    /// Gauss-Seidel over-relaxation factor omega in (0, 2).
+    #[arg(long, default_value_t = 1.0)]
+    omega: f64,
+    /// Shooting: overshooting (Feda & Purgathofer 1992).
+    #[arg(long)]
+    overshoot: bool,
+    /// Shooting: bytes of the LRU cache of form-factor rows.
+    #[arg(long, default_value_t = 0)]
+    row_cache: usize,
+    /// Crease angle in degrees: per-vertex values are never averaged across sharper edges.
+    #[arg(long, default_value_t = pipeline::DEFAULT_CREASE_DEG)]
+    crease_deg: f64,
+    /// Exports, comma-separated: ply, gltf, glb.
+    #[arg(long, default_value = "ply", value_delimiter = ',')]
+    export: Vec<ExportFormat>,
+    /// Write PLY as ASCII instead of binary little-endian.
+    #[arg(long)]
+    ply_ascii: bool,
+    /// No progress bars.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// Form-factor method options shared by `solve` and `viewfactors`.
+#[derive(Args, Debug, Clone)]
+struct FormFactorArgs {
+    /// Form-factor method: montecarlo, hemicube or analytic (see radiosity::form_factor).
+    #[arg(
+        long = "formfactor",
+        visible_alias = "method",
+        default_value = "montecarlo"
+    )]
+    form_factor: FormFactorKind,
+    /// Monte Carlo rays per patch (standard error of each factor ~ N^-1/2).
+    #[arg(long, default_value_t = 1024)]
+    rays: usize,
+    /// Seed of every random stream (results are the same bits for any thread count).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Hemicube resolution of the top face, pixels (even).
+    #[arg(long, default_value_t = 256)]
+    hemicube_res: usize,
+    /// Analytic: shadow rays per patch pair for the visibility fraction.
+    #[arg(long, default_value_t = 16)]
+    visibility_samples: usize,
+    /// Bytes the form-factor matrix may use (default: 3/4 of available memory).
+    #[arg(long)]
+    memory_budget: Option<u64>,
+    /// Patch budget: meshing refuses to make more (checked before allocating).
+    #[arg(long, default_value_t = pipeline::DEFAULT_MAX_PATCHES)]
+    max_patches: usize,
+}
+
+impl FormFactorArgs {
+    fn params(&self) -> Result<FormFactorParams> {
+        if self.rays == 0 {
+            bail!("--rays must be at least 1");
+        }
+        if self.visibility_samples == 0 {
+            bail!("--visibility-samples must be at least 1");
+        }
+        Ok(FormFactorParams {
+            kind: self.form_factor,
+            rays_per_patch: self.rays,
+            seed: self.seed,
+            hemicube_res: self.hemicube_res,
+            visibility_samples: self.visibility_samples,
+        })
+    }
+}
+
+#[derive(Args, Debug)]
+struct ViewfactorArgs {
+    /// Scene file (.json or .obj).
+    scene: PathBuf,
+    /// Longest patch edge in scene units (default: the scene's, else no subdivision for the
+    /// analytic method and a 25th of the scene's diagonal for the others).
+    #[arg(long)]
+    max_edge: Option<f64>,
+    #[command(flatten)]
+    ff: FormFactorArgs,
+    /// Write the JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Write the matrix as CSV here.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// No progress bars.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Smaller sizes, for a quick look.
+    #[arg(long)]
+    quick: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => run_solve(&default_solve_args()),
+        Some(Command::Solve(args)) => run_solve(&args),
+        Some(Command::Viewfactors(args)) => run_viewfactors(&args),
+        Some(Command::Bench(args)) => radiosity::bench::run(args.quick),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn default_solve_args() -> SolveArgs {
+    match Cli::parse_from(["radiosity", "solve"]).command {
+        Some(Command::Solve(a)) => a,
+        _ => unreachable!("`solve` parses to the solve command"),
+    }
+}
+
+/// Progress bars on stderr (hidden with --quiet, or when stderr is not a terminal).
+struct Bars {
+    quiet: bool,
+    bar: std::sync::Mutex<Option<indicatif::ProgressBar>>,
+}
+
+impl Progress for Bars {
+    fn begin(&self, stage: &str, total: u64) {
+        if self.quiet {
+            return;
+        }
+        let bar = indicatif::ProgressBar::new(total);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg:>28} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
+            )
+            .expect("the template is valid")
+            .progress_chars("=> "),
+        );
+        bar.set_message(stage.to_string());
+        *self.bar.lock().unwrap_or_else(|e| e.into_inner()) = Some(bar);
+    }
+
+    fn update(&self, done: u64) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            b.set_position(done);
+        }
+    }
+
+    fn end(&self) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+fn load_scene(path: Option<&Path>) -> Result<Scene> {
+    match path {
+        None => Ok(scene::cornell_box()),
+        Some(p) => scene::load(p).with_context(|| format!("loading scene {}", p.display())),
+    }
+}
+
+fn run_solve(args: &SolveArgs) -> Result<()> {
+    let t_all = Instant::now();
+    let t = Instant::now();
+    let scene = load_scene(args.scene.as_deref())?;
+    let load_s = t.elapsed().as_secs_f64();
+    if !(args.tolerance > 0.0 && args.tolerance.is_finite()) {
+        bail!(
+            "--tolerance must be a positive number, got {}",
+            args.tolerance
+        );
+    }
+    if !(args.omega > 0.0 && args.omega < 2.0) {
+        bail!("--omega must lie in (0, 2), got {}", args.omega);
+    }
+    let options = SolveOptions {
+        max_edge: args.max_edge,
+        max_patches: args.ff.max_patches,
+        crease_angle_deg: args.crease_deg,
+        form_factor: args.ff.params()?,
+        solver: args.solver,
+        solver_options: SolverOptions {
+            tolerance: args.tolerance,
+            max_iterations: args.max_iterations,
+            omega: args.omega,
+            overshoot: args.overshoot,
+            cache_bytes: args.row_cache,
+            ..SolverOptions::default()
+        },
+        memory_budget: args.ff.memory_budget,
+    };
+    let bars = Bars {
+        quiet: args.quiet,
+        bar: Default::default(),
+    };
+    let solved = pipeline::solve_scene(&scene, &options, &bars)
+        .with_context(|| format!("solving scene '{}'", scene.name))?;
+
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating output directory {}", args.out.display()))?;
+    let t = Instant::now();
+    let stem = sanitize(&scene.name);
+    let written = export::write_solution(
+        &args.out,
+        &stem,
+        &scene,
+        &solved,
+        &args.export,
+        args.ply_ascii,
+    )
+    .with_context(|| format!("writing outputs to {}", args.out.display()))?;
+    let mut timings = solved.timings;
+    timings.load = load_s;
+    timings.export = t.elapsed().as_secs_f64();
+    timings.total = t_all.elapsed().as_secs_f64();
+    let report_path = args.out.join(format!("{stem}.report.json"));
+    export::write_report(&report_path, &scene, &solved, &timings)
+        .with_context(|| format!("writing {}", report_path.display()))?;
+
+    print_summary(&scene, &solved, &timings, &written, &report_path);
+    Ok(())
+}
+
+fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {
+    let scene = load_scene(Some(&args.scene))?;
+    let params = args.ff.params()?;
+    let max_edge = args
+        .max_edge
+        .or(scene.max_edge)
+        .or_else(|| (params.kind == FormFactorKind::Analytic).then_some(f64::INFINITY));
+    let options = SolveOptions {
+        max_edge,
+        max_patches: args.ff.max_patches,
+        form_factor: params,
+        memory_budget: args.ff.memory_budget,
+        ..SolveOptions::default()
+    };
+    let bars = Bars {
+        quiet: args.quiet,
+        bar: Default::default(),
+    };
+    let vf = radiosity::viewfactors::view_factors(&scene, &options, &params, &bars)
+        .with_context(|| format!("computing view factors of '{}'", scene.name))?;
+    if let Some(p) = &args.json {
+        let text = serde_json::to_string_pretty(&vf).context("serialising view factors")?;
+        export::write_atomic(p, |w| w.write_all(text.as_bytes()))
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &args.csv {
+        let text = vf.to_csv();
+        export::write_atomic(p, |w| w.write_all(text.as_bytes()))
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    println!(
+        "view factors of '{}' by {} over {} patches ({:.3} s)",
+        scene.name, vf.method, vf.patches, vf.time_s
+    );
+    let width = vf
+        .surfaces
+        .iter()
+        .map(|s| s.len())
+        .max()
+        .unwrap_or(4)
+        .clamp(4, 24);
+    print!("{:>width$}", "F_AB");
+    for s in &vf.surfaces {
+        print!(" {:>12.12}", s);
+    }
+    println!(" {:>12}", "closure");
+    for (a, row) in vf.matrix.iter().enumerate() {
+        print!("{:>width$.width$}", vf.surfaces[a]);
+        for v in row {
+            print!(" {v:>12.6e}");
+        }
+        println!(" {:>12.9}", vf.closure[a]);
+    }
+    println!(
+        "largest relative reciprocity error: {:.3e}",
+        vf.reciprocity_max_error
+    );
+    println!(
+        "largest per-entry error estimate of the patch factors: {:.3e}",
+        vf.max_patch_entry_error
+    );
+    Ok(())
+}
+
+/// A file stem from a scene name: letters, digits, '-', '_' and '.' kept, the rest '_'.
+fn sanitize(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() {
+        "scene".into()
+    } else {
+        s
+    }
+}
+
+fn print_summary(
+    scene: &Scene,
+    solved: &pipeline::Solved,
+    t: &pipeline::Timings,
+    written: &[PathBuf],
+    report: &Path,
+) {
+    let e = &solved.energy;
+    let sol = &solved.solution;
+    println!(
+        "scene {}: {} surfaces, {} patches, {} vertices (max edge {})",
+        scene.name,
+        scene.surfaces.len(),
+        solved.mesh.patches.len(),
+        solved.mesh.vertices.len(),
+        solved.max_edge
+    );
+    println!(
+        "form factors: {}{}, max entry error {:.2e}, {}, {} {} bytes",
+        solved.form_factors.method,
+        solved
+            .form_factors
+            .rays_per_patch
+            .map(|r| format!(" ({r} rays/patch)"))
+            .unwrap_or_default(),
+        solved.form_factors.max_entry_error,
+        match (
+            solved.form_factors.row_sum_min,
+            solved.form_factors.row_sum_mean,
+            solved.form_factors.row_sum_max
+        ) {
+            (Some(lo), Some(mean), Some(hi)) =>
+                format!("row sums {lo:.4}..{hi:.4} (mean {mean:.4})"),
+            _ => "rows on demand".to_string(),
+        },
+        solved.form_factors.storage,
+        solved.form_factors.bytes
+    );
+    println!(
+        "solver: {}, {} iterations, relative residual {:.2e}{}",
+        solved.solver_name,
+        sol.iterations,
+        sol.residual,
+        if sol.converged {
+            ""
+        } else {
+            " (NOT converged: stopped at the cap)"
+        }
+    );
+    let fmt3 = |v: [f64; 3]| format!("[{:.6e}, {:.6e}, {:.6e}]", v[0], v[1], v[2]);
+    println!("power emitted  {} W", fmt3(e.emitted));
+    println!("power absorbed {} W", fmt3(e.absorbed));
+    println!("power escaped  {} W", fmt3(e.escaped));
+    println!(
+        "energy balance: (absorbed + escaped) / emitted - 1 = {:.2e}",
+        e.relative_imbalance()
+    );
+    println!(
+        "time: load {:.3} s, mesh {:.3} s, form factors {:.3} s, solve {:.3} s, export {:.3} s, total {:.3} s",
+        t.load, t.mesh, t.form_factors, t.solve, t.export, t.total
+    );
+    for w in written {
+        println!("wrote {}", w.display());
+    }
+    println!("wrote {}", report.display());
+}

@@ -1,1 +1,157 @@
-//! See tests.rs.
+//! The command line: outputs, exit codes, and no partial output on failure.
+
+use crate::common;
+
+#[test]
+fn solve_writes_ply_and_report_with_contract_keys() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json([0.5; 3], [1.0; 3], 0.5),
+    );
+    let out = dir.path().join("out");
+    let o = common::run_cli(&[
+        "solve",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--rays",
+        "64",
+    ]);
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("power emitted") && stdout.contains("power absorbed"),
+        "summary: {stdout}"
+    );
+    let ply = std::fs::read(out.join("closed_cube.ply")).expect("the PLY file");
+    assert!(ply.starts_with(b"ply\nformat binary_little_endian 1.0\n"));
+    let report: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join("closed_cube.report.json")).expect("the report"),
+    )
+    .unwrap();
+    for key in ["scene", "patches", "form_factors", "solver", "timings_s"] {
+        assert!(report.get(key).is_some(), "report lacks {key}");
+    }
+    let p0 = &report["patches"][0];
+    for key in [
+        "surface",
+        "centroid",
+        "normal",
+        "area",
+        "reflectance",
+        "emission",
+        "radiosity",
+    ] {
+        assert!(p0.get(key).is_some(), "patch entry lacks {key}");
+    }
+    assert_eq!(report["patches"].as_array().unwrap().len(), 24);
+    for key in ["method", "rays_per_patch"] {
+        assert!(
+            report["form_factors"].get(key).is_some(),
+            "form_factors lacks {key}"
+        );
+    }
+    for key in ["name", "iterations", "residual"] {
+        assert!(report["solver"].get(key).is_some(), "solver lacks {key}");
+    }
+    for key in ["load", "mesh", "form_factors", "solve", "export", "total"] {
+        assert!(
+            report["timings_s"][key].as_f64().is_some(),
+            "timings_s lacks {key}"
+        );
+    }
+    // B = E / (1 - rho) = 2 on every patch of the closed cube.
+    let b = report["patches"][3]["radiosity"][1].as_f64().unwrap();
+    assert!((b - 2.0).abs() < 1e-5, "radiosity {b}");
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name())
+        .collect();
+    assert!(
+        leftovers
+            .iter()
+            .all(|n| !n.to_string_lossy().ends_with(".tmp")),
+        "temporary files left: {leftovers:?}"
+    );
+}
+
+#[test]
+fn bad_scene_exits_nonzero_naming_file_and_writes_nothing() {
+    let dir = common::tempdir();
+    let bad = common::write(
+        dir.path(),
+        "bad.json",
+        "{\"name\": \"x\", \"materials\": {,}",
+    );
+    let out = dir.path().join("out");
+    let o = common::run_cli(&[
+        "solve",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("bad.json:1:"),
+        "stderr should name file:line:column: {stderr}"
+    );
+    assert!(
+        !out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(),
+        "output written for a bad scene"
+    );
+}
+
+#[test]
+fn missing_file_and_bad_options_exit_nonzero() {
+    let dir = common::tempdir();
+    let out = dir.path().join("out");
+    let o = common::run_cli(&[
+        "solve",
+        "/nonexistent/scene.json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/scene.json"));
+    let scene = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json([0.5; 3], [1.0; 3], 0.5),
+    );
+    for args in [
+        vec!["--max-edge", "0"],
+        vec!["--max-edge", "-1"],
+        vec!["--max-edge", "1e-7"],
+        vec!["--tolerance", "0"],
+        vec!["--solver", "bogus"],
+    ] {
+        let mut all = vec![
+            "solve",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ];
+        all.extend(args.iter().copied());
+        let o = common::run_cli(&all);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(
+            !String::from_utf8_lossy(&o.stderr).contains("panicked"),
+            "{args:?} panicked"
+        );
+        assert!(
+            !out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(),
+            "{args:?} wrote output"
+        );
+    }
+}

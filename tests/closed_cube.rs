@@ -1,1 +1,131 @@
-//! See tests.rs.
+//! Closed cube, every wall emitting E and reflecting rho: the exact answer is B = E / (1 - rho)
+//! on every patch, per channel. With Monte Carlo factors in a watertight closed scene every ray
+//! hits a wall, rows sum to exactly 1 and the uniform solution is reproduced up to the solver
+//! tolerance; the reported standard error must cover what is left.
+
+use radiosity::form_factor::FormFactorParams;
+use radiosity::pipeline::SolveOptions;
+use radiosity::solvers::{SolverKind, SolverOptions};
+
+use crate::common;
+
+const RHO: [f64; 3] = [0.9, 0.5, 0.0];
+const E: [f64; 3] = [1.0, 2.0, 3.0];
+
+fn check_uniform(solved: &radiosity::pipeline::Solved, what: &str) {
+    assert_eq!(
+        solved.form_factors.row_sum_min,
+        Some(1.0),
+        "{what}: a ray escaped the closed cube"
+    );
+    for (i, b) in solved.radiosity.iter().enumerate() {
+        for c in 0..3 {
+            let exact = E[c] / (1.0 - RHO[c]);
+            let se = solved.radiosity_std_error.as_ref().map_or(0.0, |s| s[i][c]);
+            let tol = 3.0 * se + 1e-6 * exact;
+            assert!(
+                (b[c] - exact).abs() <= tol,
+                "{what}: patch {i} channel {c}: B = {} but E/(1-rho) = {exact} (tolerance {tol})",
+                b[c]
+            );
+        }
+    }
+    // Closed and uniform: absorbed equals emitted to the solver tolerance.
+    assert!(
+        solved.energy.relative_imbalance() < 1e-6,
+        "{what}: imbalance {}",
+        solved.energy.relative_imbalance()
+    );
+}
+
+fn options(kind: SolverKind) -> SolveOptions {
+    SolveOptions {
+        form_factor: FormFactorParams {
+            rays_per_patch: 256,
+            ..Default::default()
+        },
+        solver: kind,
+        solver_options: SolverOptions {
+            tolerance: 1e-10,
+            max_iterations: 100_000,
+            ..Default::default()
+        },
+        ..SolveOptions::default()
+    }
+}
+
+#[test]
+fn json_cube_is_uniform_for_every_solver() {
+    let dir = common::tempdir();
+    let path = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json(RHO, E, 0.25),
+    );
+    let scene = common::load(&path);
+    for kind in ["gauss-seidel", "jacobi", "lu", "krylov"] {
+        let kind: SolverKind = kind.parse().expect("a solver name");
+        let solved = common::solve(&scene, &options(kind));
+        assert_eq!(solved.mesh.patches.len(), 96);
+        check_uniform(&solved, &format!("JSON cube, {kind}"));
+    }
+}
+
+#[test]
+fn obj_cube_is_uniform() {
+    let dir = common::tempdir();
+    let (obj, mtl) = common::closed_cube_obj(RHO, E);
+    common::write(dir.path(), "cube.mtl", &mtl);
+    let path = common::write(dir.path(), "cube.obj", &obj);
+    let scene = common::load(&path);
+    assert_eq!(scene.surfaces.len(), 6, "one surface per OBJ group");
+    let solved = common::solve(
+        &scene,
+        &SolveOptions {
+            max_edge: Some(0.2),
+            ..options(SolverKind::GaussSeidel)
+        },
+    );
+    check_uniform(&solved, "OBJ cube");
+}
+
+/// Shooting distributes each shot through row i with reciprocity (`F_ji = A_i F_ij / A_j`), so
+/// with Monte Carlo rows it solves the transposed estimate: power is conserved exactly (the
+/// area-weighted mean radiosity of a closed scene is exact) while each patch carries the noise
+/// of its column sum.
+#[test]
+fn json_cube_shooting_conserves_power() {
+    let dir = common::tempdir();
+    let path = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json(RHO, E, 0.25),
+    );
+    let scene = common::load(&path);
+    let mut opts = options(SolverKind::Shooting);
+    opts.form_factor.rays_per_patch = 4096;
+    let solved = common::solve(&scene, &opts);
+    let area: f64 = solved.mesh.total_area();
+    for c in 0..3 {
+        let exact = E[c] / (1.0 - RHO[c]);
+        let mean: f64 = solved
+            .mesh
+            .patches
+            .iter()
+            .zip(&solved.radiosity)
+            .map(|(p, b)| p.area * b[c])
+            .sum::<f64>()
+            / area;
+        assert!(
+            (mean - exact).abs() <= 1e-6 * exact,
+            "channel {c}: area-weighted mean {mean}, exact {exact}"
+        );
+        for (i, b) in solved.radiosity.iter().enumerate() {
+            assert!(
+                (b[c] - exact).abs() <= 0.15 * exact,
+                "patch {i} channel {c}: {} vs {exact}",
+                b[c]
+            );
+        }
+    }
+}

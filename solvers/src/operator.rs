@@ -86,6 +86,11 @@ impl DenseMatrix {
         self.data.chunks_exact_mut(self.n.max(1))
     }
 
+    /// The row-major entries, mutable (for parallel filling with `par_chunks_mut(n)`).
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        &mut self.data
+    }
+
     /// The row-major entries.
     pub fn as_slice(&self) -> &[f64] {
         &self.data

@@ -4,9 +4,11 @@
 pub mod geometry;
 pub mod gltf;
 pub mod ply;
+pub mod report;
 pub mod tone;
 
 pub use geometry::{write_exports, ExportFormat, UnknownExportFormat, VertexExport};
+pub use report::{report_json, write_report, write_solution};
 
 use std::io::Write;
 use std::path::Path;

@@ -49,24 +49,21 @@ pub fn compute_dense(
     let n = method.len();
     let mut matrix = DenseMatrix::zeros(n);
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let estimates: Vec<RowEstimate> = matrix
-        .rows_mut()
-        .enumerate()
-        .par_bridge()
-        .map(|(i, row)| {
-            let e = method.row(i, row);
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if d % 64 == 0 || d == n {
-                progress(d);
-            }
-            (i, e)
-        })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .fold(vec![RowEstimate::default(); n], |mut v, (i, e)| {
-            v[i] = e;
-            v
-        });
+    let mut estimates = vec![RowEstimate::default(); n];
+    if n > 0 {
+        matrix
+            .as_mut_slice()
+            .par_chunks_mut(n)
+            .zip(estimates.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (row, estimate))| {
+                *estimate = method.row(i, row);
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if d % 64 == 0 || d == n {
+                    progress(d);
+                }
+            });
+    }
     (matrix, estimates)
 }
 
@@ -111,7 +108,9 @@ impl std::str::FromStr for FormFactorKind {
             "montecarlo" | "monte-carlo" | "mc" => Ok(FormFactorKind::MonteCarlo),
             "hemicube" => Ok(FormFactorKind::Hemicube),
             "analytic" => Ok(FormFactorKind::Analytic),
-            _ => Err(format!("unknown form-factor method '{s}' (expected montecarlo, hemicube or analytic)")),
+            _ => Err(format!(
+                "unknown form-factor method '{s}' (expected montecarlo, hemicube or analytic)"
+            )),
         }
     }
 }
@@ -164,12 +163,18 @@ pub fn make_method<'a>(
     Ok(match params.kind {
         FormFactorKind::Hemicube => Box::new(hemicube::Hemicube::new(
             mesh,
-            hemicube::HemicubeOptions { resolution: params.hemicube_res, ..Default::default() },
+            hemicube::HemicubeOptions {
+                resolution: params.hemicube_res,
+                ..Default::default()
+            },
         )?),
         FormFactorKind::MonteCarlo => Box::new(monte_carlo::MonteCarlo::new(
             mesh,
             trace,
-            monte_carlo::MonteCarloParams { rays_per_patch: params.rays_per_patch, seed: params.seed },
+            monte_carlo::MonteCarloParams {
+                rays_per_patch: params.rays_per_patch,
+                seed: params.seed,
+            },
         )),
         FormFactorKind::Analytic => Box::new(analytic::Analytic::new(
             mesh,

@@ -25,7 +25,7 @@ use glam::{DVec2, DVec3};
 
 use super::{FormFactorMethod, RowEstimate};
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
-use crate::trace::{offset_ray_origin, Ray, TraceMesh};
+use crate::trace::{Ray, TraceMesh};
 use meshing::Mesh;
 
 /// Parameters of [`MonteCarlo`].
@@ -39,7 +39,10 @@ pub struct MonteCarloParams {
 
 impl Default for MonteCarloParams {
     fn default() -> Self {
-        MonteCarloParams { rays_per_patch: 1024, seed: 1 }
+        MonteCarloParams {
+            rays_per_patch: 1024,
+            seed: 1,
+        }
     }
 }
 
@@ -64,7 +67,14 @@ pub struct MonteCarlo<'a> {
 impl<'a> MonteCarlo<'a> {
     /// A method over `mesh`, tracing rays in `trace` (built from the same mesh).
     pub fn new(mesh: &'a Mesh, trace: &'a TraceMesh, params: MonteCarloParams) -> Self {
-        MonteCarlo { mesh, trace, params: MonteCarloParams { rays_per_patch: params.rays_per_patch.max(1), ..params } }
+        MonteCarlo {
+            mesh,
+            trace,
+            params: MonteCarloParams {
+                rays_per_patch: params.rays_per_patch.max(1),
+                ..params
+            },
+        }
     }
 
     /// The parameters in use.
@@ -77,9 +87,14 @@ impl<'a> MonteCarlo<'a> {
         let n_rays = self.params.rays_per_patch;
         let patch = &self.mesh.patches[i];
         let v = &self.mesh.vertices;
-        let tris: Vec<[DVec3; 3]> =
-            patch.triangles().map(|t| [v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]]).collect();
-        let areas: Vec<f64> = tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).collect();
+        let tris: Vec<[DVec3; 3]> = patch
+            .triangles()
+            .map(|t| [v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]])
+            .collect();
+        let areas: Vec<f64> = tris
+            .iter()
+            .map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
+            .collect();
         let total: f64 = areas.iter().sum();
         let normal = patch.normal;
         let (tangent, bitangent) = orthonormal_basis(normal);
@@ -100,16 +115,28 @@ impl<'a> MonteCarlo<'a> {
             let (up, ud) = if r < strata {
                 let d = perm[r] as usize;
                 (
-                    DVec2::new(((r % k) as f64 + rng.next_f64()) / k as f64, ((r / k) as f64 + rng.next_f64()) / k as f64),
-                    DVec2::new(((d % k) as f64 + rng.next_f64()) / k as f64, ((d / k) as f64 + rng.next_f64()) / k as f64),
+                    DVec2::new(
+                        ((r % k) as f64 + rng.next_f64()) / k as f64,
+                        ((r / k) as f64 + rng.next_f64()) / k as f64,
+                    ),
+                    DVec2::new(
+                        ((d % k) as f64 + rng.next_f64()) / k as f64,
+                        ((d / k) as f64 + rng.next_f64()) / k as f64,
+                    ),
                 )
             } else {
-                (DVec2::new(rng.next_f64(), rng.next_f64()), DVec2::new(rng.next_f64(), rng.next_f64()))
+                (
+                    DVec2::new(rng.next_f64(), rng.next_f64()),
+                    DVec2::new(rng.next_f64(), rng.next_f64()),
+                )
             };
             let origin = point_on_fan(&tris, &areas, total, up);
             let local = cosine_hemisphere(ud);
             let dir = (tangent * local.x + bitangent * local.y + normal * local.z).normalize();
-            let ray = Ray { origin: offset_ray_origin(origin, normal), dir };
+            let ray = Ray {
+                origin: self.trace.offset_origin(origin, normal, dir),
+                dir,
+            };
             match self.trace.closest_hit(&ray, 0.0, f64::INFINITY) {
                 Some(hit) => {
                     let j = self.trace.patch_of(hit.prim) as usize;
@@ -135,7 +162,13 @@ impl<'a> MonteCarlo<'a> {
             }
         }
         let row_sum = stats.front_hits as f64 * weight;
-        (RowEstimate { error: max_se, row_sum }, stats)
+        (
+            RowEstimate {
+                error: max_se,
+                row_sum,
+            },
+            stats,
+        )
     }
 }
 

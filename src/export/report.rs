@@ -1,0 +1,135 @@
+//! The JSON report of a solve: per-patch values and how they were obtained.
+//!
+//! Key names are a public contract (README "Outputs"); add keys, never rename them. Every
+//! number written is finite (serde_json would write NaN as null).
+
+use serde_json::{json, Value};
+
+use crate::pipeline::{Solved, Timings};
+use crate::scene::Scene;
+
+fn finite(x: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        0.0
+    }
+}
+
+fn v3(v: glam::DVec3) -> Value {
+    json!([v.x, v.y, v.z])
+}
+
+/// The report as a JSON value.
+pub fn report_json(scene: &Scene, solved: &Solved, timings: &Timings) -> Value {
+    let patches: Vec<Value> = solved
+        .mesh
+        .patches
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut entry = json!({
+                "surface": scene.surfaces[p.surface.0 as usize].name,
+                "centroid": v3(p.centroid),
+                "normal": v3(p.normal),
+                "area": p.area,
+                "reflectance": solved.reflectance[i],
+                "emission": solved.emission[i],
+                "radiosity": solved.radiosity[i].map(finite),
+                "irradiance": solved.irradiance[i].map(finite),
+            });
+            if let Some(se) = &solved.radiosity_std_error {
+                entry["radiosity_std_error"] = json!(se[i].map(finite));
+            }
+            entry
+        })
+        .collect();
+    let ff = &solved.form_factors;
+    let sol = &solved.solution;
+    let e = &solved.energy;
+    json!({
+        "scene": scene.name,
+        "source": scene.source.as_ref().map(|p| p.display().to_string()),
+        "units": {"length": "scene units", "radiosity": "W/m^2", "irradiance": "W/m^2", "emission": "W/m^2",
+                  "power": "W (for scene units of metres; scene-unit^2 x W/m^2 otherwise)"},
+        "mesh": {"patches": solved.mesh.patches.len(), "vertices": solved.mesh.vertices.len(),
+                 "max_edge": solved.max_edge, "surfaces": scene.surfaces.len()},
+        "patches": patches,
+        "form_factors": {
+            "method": ff.method,
+            "rays_per_patch": ff.rays_per_patch,
+            "max_entry_error": finite(ff.max_entry_error),
+            "row_sum": {"min": ff.row_sum_min.map(finite), "mean": ff.row_sum_mean.map(finite),
+                        "max": ff.row_sum_max.map(finite)},
+            "storage": ff.storage,
+            "bytes": ff.bytes,
+        },
+        "solver": {
+            "name": solved.solver_name,
+            "iterations": sol.iterations,
+            "residual": finite(sol.residual),
+            "converged": sol.converged,
+            "residual_history": sol.history.iter().copied().map(finite).collect::<Vec<_>>(),
+            "notes": sol.notes,
+        },
+        "energy": {
+            "emitted": e.emitted, "absorbed": e.absorbed, "escaped": e.escaped, "reflected": e.reflected,
+            "unshot": e.unshot,
+            "relative_imbalance": finite(e.relative_imbalance()),
+        },
+        "timings_s": {"load": timings.load, "mesh": timings.mesh, "form_factors": timings.form_factors,
+                      "solve": timings.solve, "export": timings.export, "total": timings.total},
+    })
+}
+
+/// Writes the report atomically.
+///
+/// # Errors
+/// The I/O error, with the path.
+pub fn write_report(
+    path: &std::path::Path,
+    scene: &Scene,
+    solved: &Solved,
+    timings: &Timings,
+) -> std::io::Result<()> {
+    let value = report_json(scene, solved, timings);
+    super::write_atomic(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, &value).map_err(std::io::Error::other)?;
+        w.write_all(b"\n")
+    })
+}
+
+/// Writes the geometry exports of a solution (`formats`) into `dir` as `stem.*`, with colours
+/// from one automatic exposure shared by every format.
+///
+/// # Errors
+/// The I/O error of the first file that failed, with its path.
+pub fn write_solution(
+    dir: &std::path::Path,
+    stem: &str,
+    scene: &Scene,
+    solved: &Solved,
+    formats: &[super::ExportFormat],
+    ply_ascii: bool,
+) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let names: Vec<String> = scene.surfaces.iter().map(|s| s.name.clone()).collect();
+    let weights: Vec<f64> = solved.mesh.patches.iter().map(|p| p.area).collect();
+    let exposure = super::tone::auto_exposure(&solved.radiosity, &weights);
+    let input = super::VertexExport {
+        mesh: &solved.mesh,
+        surface_names: &names,
+        vertex_radiosity: &solved.vertex_radiosity,
+        vertex_irradiance: &solved.vertex_irradiance,
+        patch_radiosity: &solved.radiosity,
+        exposure,
+        metadata: json!({
+            "scene": scene.name,
+            "units": {"radiosity": "W/m^2", "irradiance": "W/m^2", "length": "scene units"},
+            "exposure": exposure,
+            "form_factors": {"method": solved.form_factors.method, "rays_per_patch": solved.form_factors.rays_per_patch},
+            "solver": {"name": solved.solver_name, "iterations": solved.solution.iterations,
+                       "residual": finite(solved.solution.residual), "converged": solved.solution.converged},
+        }),
+    };
+    super::write_exports(dir, stem, formats, &input, ply_ascii)
+}

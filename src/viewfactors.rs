@@ -1,0 +1,134 @@
+//! Surface-to-surface view factors, for users who need the factors themselves.
+//!
+//! `F_AB = sum_{i in A} A_i sum_{j in B} F_ij / A_A`: the patch factors of any
+//! [`FormFactorMethod`] aggregated over the patches of each surface. Reported with their own
+//! evidence: closure (row sums; 1 in a closed scene) and the largest relative reciprocity error
+//! `|A_A F_AB - A_B F_BA| / max(A_A F_AB, A_B F_BA)`.
+
+use serde::Serialize;
+
+use crate::form_factor::{self, FormFactorParams};
+use crate::pipeline::{self, NoProgress, PipelineError, Progress, SolveOptions};
+use crate::scene::Scene;
+use crate::trace::TraceMesh;
+
+/// Surface-to-surface view factors and their checks.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ViewFactors {
+    pub surfaces: Vec<String>,
+    /// Surface areas, scene units².
+    pub areas: Vec<f64>,
+    /// `matrix[a][b] = F_AB`.
+    pub matrix: Vec<Vec<f64>>,
+    pub method: String,
+    /// `closure[a] = sum_b F_AB`.
+    pub closure: Vec<f64>,
+    /// Largest relative reciprocity error over surface pairs with a non-zero factor.
+    pub reciprocity_max_error: f64,
+    /// Patches the surfaces were meshed into.
+    pub patches: usize,
+    /// Largest per-entry error estimate of the patch factors (see `RowEstimate::error`).
+    pub max_patch_entry_error: f64,
+    /// Seconds spent computing the factors.
+    pub time_s: f64,
+}
+
+/// Computes the view factors between the surfaces of `scene`.
+///
+/// # Errors
+/// [`PipelineError`] from meshing or the memory budget.
+pub fn view_factors(
+    scene: &Scene,
+    options: &SolveOptions,
+    params: &FormFactorParams,
+    progress: &dyn Progress,
+) -> Result<ViewFactors, PipelineError> {
+    let (mesh, _max_edge) = pipeline::mesh_scene(scene, options)?;
+    let n = mesh.patches.len();
+    if n == 0 {
+        return Err(PipelineError::Empty {
+            scene: scene.name.clone(),
+        });
+    }
+    pipeline::check_dense_budget(n, pipeline::memory_budget(options))?;
+    let t = std::time::Instant::now();
+    let trace = TraceMesh::new(&mesh);
+    let method = form_factor::make_method(params, &mesh, &trace)?;
+    progress.begin("form factors", n as u64);
+    let (f, estimates) =
+        form_factor::compute_dense(method.as_ref(), &|d| progress.update(d as u64));
+    progress.end();
+    let time_s = t.elapsed().as_secs_f64();
+
+    let s = scene.surfaces.len();
+    let mut areas = vec![0.0; s];
+    let mut power = vec![vec![0.0; s]; s];
+    for (i, p) in mesh.patches.iter().enumerate() {
+        let a = p.surface.0 as usize;
+        areas[a] += p.area;
+        let row = f.row(i);
+        for (j, q) in mesh.patches.iter().enumerate() {
+            if row[j] != 0.0 {
+                power[a][q.surface.0 as usize] += p.area * row[j];
+            }
+        }
+    }
+    let matrix: Vec<Vec<f64>> = (0..s)
+        .map(|a| (0..s).map(|b| power[a][b] / areas[a]).collect())
+        .collect();
+    let closure = matrix.iter().map(|r| r.iter().sum()).collect();
+    let mut reciprocity_max_error: f64 = 0.0;
+    for a in 0..s {
+        for b in a + 1..s {
+            let (x, y) = (power[a][b], power[b][a]);
+            let m = x.max(y);
+            if m > 0.0 {
+                reciprocity_max_error = reciprocity_max_error.max((x - y).abs() / m);
+            }
+        }
+    }
+    Ok(ViewFactors {
+        surfaces: scene.surfaces.iter().map(|s| s.name.clone()).collect(),
+        areas,
+        matrix,
+        method: method.name().to_string(),
+        closure,
+        reciprocity_max_error,
+        patches: n,
+        max_patch_entry_error: estimates.iter().map(|e| e.error).fold(0.0, f64::max),
+        time_s,
+    })
+}
+
+/// [`view_factors`] without progress.
+///
+/// # Errors
+/// As [`view_factors`].
+pub fn view_factors_quiet(
+    scene: &Scene,
+    options: &SolveOptions,
+    params: &FormFactorParams,
+) -> Result<ViewFactors, PipelineError> {
+    view_factors(scene, options, params, &NoProgress)
+}
+
+impl ViewFactors {
+    /// The matrix as CSV: a header of surface names, then one row per surface.
+    pub fn to_csv(&self) -> String {
+        let quote = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+        let mut out = String::from("from\\to");
+        for name in &self.surfaces {
+            out.push(',');
+            out.push_str(&quote(name));
+        }
+        out.push_str(",closure\n");
+        for (a, row) in self.matrix.iter().enumerate() {
+            out.push_str(&quote(&self.surfaces[a]));
+            for v in row {
+                out.push_str(&format!(",{v:.12e}"));
+            }
+            out.push_str(&format!(",{:.12e}\n", self.closure[a]));
+        }
+        out
+    }
+}
