@@ -162,10 +162,14 @@ fn weld(surface: &SurfaceFaces, verts: &mut Vec<DVec3>) -> Vec<Vec<u32>> {
         .collect()
 }
 
-/// Ear-clipped triangles of face `f` with welded corner ids `ids`.
+/// Ear-clipped triangles of face `f` with welded corner ids `ids`. Triangles of exactly zero
+/// area (which only rounding in a nearly degenerate polygon can produce) are dropped, so every
+/// patch has a normal.
 fn face_triangles(f: &Polygon, ids: &[u32]) -> Vec<[u32; 3]> {
+    let v = f.vertices();
     f.triangulate()
         .into_iter()
+        .filter(|t| (v[t[1]] - v[t[0]]).cross(v[t[2]] - v[t[0]]) != DVec3::ZERO)
         .map(|t| t.map(|k| ids[k]))
         .collect()
 }
