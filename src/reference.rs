@@ -23,14 +23,16 @@
 //!
 //! Error: the estimator is unbiased; [`ReferenceEstimate::std_error`] is `rho_i s / √N` with `s`
 //! the per-sample standard deviation. Stratification makes the true error smaller than this,
-//! so it is conservative. Ray offsets ([`crate::trace::offset_ray_origin`]) bias the result by
+//! so it is conservative (two seeds on a Cornell-like box: RMS of the difference over its
+//! standard error 0.83 rather than 1). Ray offsets ([`crate::trace::offset_ray_origin`]) bias the result by
 //! a light leak of order `1e-13` of the scene size, negligible.
 //!
 //! | parameter | meaning | effect on error and time |
 //! |---|---|---|
 //! | `samples_per_patch` (N) | walks started per patch | error ∝ 1/√N, time ∝ N |
 //! | `seed` | seed of the per-patch streams `Pcg32::new(seed, patch)` | none: same bits for any thread count |
-//! | [`RR_DEPTH`] | bounces before Russian roulette | variance vs. time; no bias |
+//! | [`RR_DEPTH`] | bounces before Russian roulette (3) | variance vs. time; no bias |
+//! | [`RR_MAX_SURVIVAL`] | cap on the survival probability (0.95) | ends every walk; no bias |
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 

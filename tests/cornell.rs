@@ -1,1 +1,126 @@
-//! See tests.rs.
+//! The Cornell box: the stored path-traced reference (`data/reference/cornell_floor_20mm.json`)
+//! is the one the current code and scene produce.
+
+use radiosity::reference::{surface_reference, ReferenceFile};
+
+const REFERENCE_JSON: &str = include_str!("../data/reference/cornell_floor_20mm.json");
+
+fn stored_reference() -> ReferenceFile {
+    serde_json::from_str(REFERENCE_JSON).expect("data/reference/cornell_floor_20mm.json parses")
+}
+
+/// The stored file lists every floor patch of the 20 mm mesh once, with finite, non-negative
+/// radiosity, and is precise enough to judge a 0.5% RMS agreement: the RMS standard error over
+/// the floor is below 0.5% of the floor mean, and below 1% of the patch's own value on every
+/// patch lit above half the mean (penumbrae near the blocks are the noisiest).
+#[test]
+fn stored_reference_is_complete_and_precise() {
+    let stored = stored_reference();
+    assert_eq!(
+        (stored.scene.as_str(), stored.surface.as_str()),
+        ("cornell_box", "floor")
+    );
+    assert_eq!(stored.max_edge, 20.0);
+    // Recomputing with one sample per patch gives the same mesh: compare centroids in order.
+    let fresh = surface_reference(
+        &radiosity::scene::cornell_box(),
+        "floor",
+        stored.max_edge,
+        stored.crease_angle_deg,
+        1,
+        stored.seed,
+        "",
+        &|_| {},
+    )
+    .expect("the built-in Cornell box meshes");
+    assert_eq!(
+        fresh.patches.len(),
+        stored.patches.len(),
+        "floor patch count"
+    );
+    for (i, (a, b)) in fresh.patches.iter().zip(&stored.patches).enumerate() {
+        let d = (0..3)
+            .map(|k| (a.centroid[k] - b.centroid[k]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            d < 1e-6,
+            "patch {i}: centroid {:?} now, {:?} stored",
+            a.centroid,
+            b.centroid
+        );
+    }
+    let n = stored.patches.len() as f64;
+    for c in 0..3 {
+        let mean = stored.patches.iter().map(|p| p.radiosity[c]).sum::<f64>() / n;
+        let rms_se = (stored
+            .patches
+            .iter()
+            .map(|p| p.std_error[c] * p.std_error[c])
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        assert!(
+            rms_se < 5e-3 * mean,
+            "channel {c}: RMS standard error {rms_se} for floor mean {mean}"
+        );
+        for (i, p) in stored.patches.iter().enumerate() {
+            assert!(
+                p.radiosity[c].is_finite() && p.radiosity[c] >= 0.0 && p.std_error[c] >= 0.0,
+                "patch {i} channel {c}: {p:?}"
+            );
+            if p.radiosity[c] > 0.5 * mean {
+                assert!(
+                    p.std_error[c] < 1e-2 * p.radiosity[c],
+                    "patch {i} channel {c}: relative standard error {} of {p:?}",
+                    p.std_error[c] / p.radiosity[c]
+                );
+            }
+        }
+    }
+}
+
+/// A fresh run with another seed and few samples agrees with the stored values within four
+/// combined standard errors: the file is not stale.
+#[test]
+fn stored_reference_matches_a_fresh_run() {
+    let stored = stored_reference();
+    let fresh = surface_reference(
+        &radiosity::scene::cornell_box(),
+        "floor",
+        stored.max_edge,
+        stored.crease_angle_deg,
+        256,
+        stored.seed + 1000,
+        "",
+        &|_| {},
+    )
+    .expect("the built-in Cornell box meshes");
+    // Every 37th patch: a spread over the floor, lit and shadowed.
+    let mut checked = 0;
+    let mut z2 = 0.0;
+    for (i, (a, b)) in fresh.patches.iter().zip(&stored.patches).enumerate() {
+        if i % 37 != 0 {
+            continue;
+        }
+        for c in 0..3 {
+            let s = (a.std_error[c].powi(2) + b.std_error[c].powi(2)).sqrt();
+            let d = (a.radiosity[c] - b.radiosity[c]).abs();
+            assert!(
+                d <= 4.0 * s + 1e-12,
+                "patch {i} channel {c}: fresh {} ± {}, stored {} ± {}",
+                a.radiosity[c],
+                a.std_error[c],
+                b.radiosity[c],
+                b.std_error[c]
+            );
+            if s > 0.0 {
+                z2 += (d / s).powi(2);
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 30, "only {checked} lit channels compared");
+    // The standard errors are honest or conservative: RMS z not above 1.5.
+    let rms_z = (z2 / checked as f64).sqrt();
+    assert!(rms_z < 1.5, "RMS z {rms_z} over {checked} channels");
+}
