@@ -1,8 +1,248 @@
-use std::path::PathBuf;
+//! Scene loading errors: each variant names the file and, where there is one, the line, the
+//! column, the surface and the material at fault, so the user can fix the file without a debugger.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use meshing::PolygonError;
+
+use crate::color::Rgb;
 
 /// Why a scene could not be loaded.
+///
+/// Display strings start with `file:line:` (or `file:line:column:` for JSON syntax), like a
+/// compiler's, when the position is known.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
+    /// The path has neither a `.json` nor an `.obj` extension.
     #[error("{}: unknown scene format (expected a .json scene file or an .obj file)", path.display())]
     UnknownFormat { path: PathBuf },
+
+    /// The scene file itself could not be read.
+    #[error("{}: cannot read the file: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A file the scene refers to (an OBJ from a JSON surface, an MTL from `mtllib`) could not
+    /// be read. `path` is the referring file, `line` the referring line when it is an OBJ.
+    #[error(
+        "{}{}: cannot read {kind} file {}: {source}",
+        loc(path, *line),
+        in_surface(surface.as_deref()),
+        file.display()
+    )]
+    MissingFile {
+        path: PathBuf,
+        line: Option<usize>,
+        surface: Option<String>,
+        /// "OBJ" or "MTL".
+        kind: &'static str,
+        /// The referenced path as resolved (relative to the referring file's directory).
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// The JSON is malformed, has a wrong type, or misses a required key.
+    #[error("{}:{line}:{column}: {message}", path.display())]
+    Json {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+
+    /// The JSON has a key this version of the format does not know (likely a typo).
+    #[error("{}:{line}:{column}: unknown key `{key}` ({message})", path.display())]
+    UnknownKey {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        key: String,
+        /// serde's message, listing the keys expected there.
+        message: String,
+    },
+
+    /// `version` is present and is not 1.
+    #[error("{}: unsupported scene format version {found} (this program reads version 1)", path.display())]
+    UnsupportedVersion { path: PathBuf, found: String },
+
+    /// The scene has no surfaces (or, for OBJ, no usable faces).
+    #[error("{}: the scene has no surfaces", path.display())]
+    EmptyScene { path: PathBuf },
+
+    /// Two surfaces have the same name.
+    #[error("{}: duplicate surface name `{surface}`", path.display())]
+    DuplicateSurface { path: PathBuf, surface: String },
+
+    /// A JSON surface names a material the file does not define.
+    #[error(
+        "{}: surface `{surface}` uses unknown material `{material}` (defined: {})",
+        path.display(),
+        list(known)
+    )]
+    UnknownMaterial {
+        path: PathBuf,
+        surface: String,
+        material: String,
+        known: Vec<String>,
+    },
+
+    /// An OBJ `usemtl` names a material no `mtllib` file defines.
+    #[error("{}: usemtl `{material}` is not defined in any mtllib file", loc(path, Some(*line)))]
+    UnknownMtlMaterial {
+        path: PathBuf,
+        line: usize,
+        material: String,
+    },
+
+    /// A JSON `polygon`/`faces` surface has no `material`.
+    #[error("{}: surface `{surface}` has no `material`", path.display())]
+    MissingMaterial { path: PathBuf, surface: String },
+
+    /// A JSON surface has none, or more than one, of `polygon`, `faces`, `obj`.
+    #[error(
+        "{}: surface `{surface}` needs exactly one of `polygon`, `faces`, `obj` (found {})",
+        path.display(),
+        if found.is_empty() { "none".to_string() } else { list(found) }
+    )]
+    Geometry {
+        path: PathBuf,
+        surface: String,
+        found: Vec<String>,
+    },
+
+    /// A surface ends up with no faces (an empty `faces` list, or an OBJ without faces).
+    #[error("{}: surface `{surface}` has no faces", path.display())]
+    EmptySurface { path: PathBuf, surface: String },
+
+    /// A face is not a valid polygon: too few vertices, non-finite, zero area, non-planar or
+    /// self-intersecting. `face` is its index in the surface's `faces` (None for `polygon`);
+    /// `line` is the OBJ line of the face.
+    #[error(
+        "{}: surface `{surface}`{}: {source}",
+        loc(path, *line),
+        face.map(|f| format!(" face {f}")).unwrap_or_default()
+    )]
+    InvalidPolygon {
+        path: PathBuf,
+        line: Option<usize>,
+        surface: String,
+        face: Option<usize>,
+        #[source]
+        source: PolygonError,
+    },
+
+    /// A reflectance channel is outside [0, 1) or not finite.
+    #[error(
+        "{}: material `{material}`: reflectance {:?} must be finite and in [0, 1) per channel",
+        loc(path, *line),
+        reflectance.0
+    )]
+    InvalidReflectance {
+        path: PathBuf,
+        line: Option<usize>,
+        material: String,
+        reflectance: Rgb,
+    },
+
+    /// An emission channel is negative or not finite.
+    #[error(
+        "{}: material `{material}`: emission {:?} must be finite and >= 0 per channel (W/m^2)",
+        loc(path, *line),
+        emission.0
+    )]
+    InvalidEmission {
+        path: PathBuf,
+        line: Option<usize>,
+        material: String,
+        emission: Rgb,
+    },
+
+    /// `meshing.max_edge` is zero, negative or not finite.
+    #[error("{}: meshing.max_edge must be a finite length > 0, got {max_edge}", path.display())]
+    InvalidMaxEdge { path: PathBuf, max_edge: f64 },
+
+    /// An OBJ vertex has a NaN or infinite coordinate.
+    #[error("{}: vertex has a non-finite coordinate", loc(path, Some(*line)))]
+    NonFiniteVertex { path: PathBuf, line: usize },
+
+    /// An OBJ face has fewer than 3 vertices.
+    #[error("{}: face has {count} vertices, needs at least 3", loc(path, Some(*line)))]
+    TooFewFaceVertices {
+        path: PathBuf,
+        line: usize,
+        count: usize,
+    },
+
+    /// An OBJ face refers to a vertex that does not exist (0, or beyond the vertices so far).
+    #[error(
+        "{}: vertex index {index} is out of range (1..={vertex_count} or -1..=-{vertex_count})",
+        loc(path, Some(*line))
+    )]
+    BadIndex {
+        path: PathBuf,
+        line: usize,
+        index: i64,
+        vertex_count: usize,
+    },
+
+    /// An OBJ or MTL statement is malformed (a bad number, too few values, a value before
+    /// `newmtl`).
+    #[error("{}: {message}", loc(path, Some(*line)))]
+    Syntax {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+
+    /// An error in the OBJ file of a JSON surface: names the JSON file and the surface, and
+    /// wraps the error naming the OBJ/MTL file and line.
+    #[error("{}: surface `{surface}`: {source}", path.display())]
+    InObj {
+        path: PathBuf,
+        surface: String,
+        #[source]
+        source: Box<SceneError>,
+    },
+}
+
+impl SceneError {
+    /// The innermost error: for [`SceneError::InObj`] the OBJ/MTL error it wraps, else `self`.
+    pub fn innermost(&self) -> &SceneError {
+        match self {
+            SceneError::InObj { source, .. } => source.innermost(),
+            e => e,
+        }
+    }
+}
+
+fn loc(path: &Path, line: Option<usize>) -> String {
+    match line {
+        Some(l) => format!("{}:{l}", path.display()),
+        None => path.display().to_string(),
+    }
+}
+
+fn in_surface(surface: Option<&str>) -> String {
+    surface
+        .map(|s| format!(": surface `{s}`"))
+        .unwrap_or_default()
+}
+
+fn list(names: &[String]) -> String {
+    let mut out = String::new();
+    for (i, n) in names.iter().enumerate() {
+        if i > 0 {
+            out.push_str(", ");
+        }
+        let _ = write!(out, "`{n}`");
+    }
+    if out.is_empty() {
+        out.push_str("none");
+    }
+    out
 }

@@ -1,16 +1,431 @@
-use super::{Scene, SceneError};
-use std::path::Path;
-pub(crate) fn parse_json_scene(
-    _text: &str,
-    path: &Path,
-    _dir: Option<&Path>,
-) -> Result<Scene, SceneError> {
-    Err(SceneError::UnknownFormat {
+//! The JSON scene format, version 1 (see the [`super`] module doc for the contract).
+//!
+//! Parsing is two steps: serde with `deny_unknown_fields` checks syntax, types and keys and
+//! gives line and column; then every value is validated (reflectance, emission, `max_edge`,
+//! polygons, references to materials and OBJ files), naming the surface and material.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use meshing::Polygon;
+use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::Deserialize;
+
+use super::obj::{self, Naming};
+use super::{check_material, check_unique_names, Material, Scene, SceneError, Surface};
+use crate::color::Rgb;
+
+/// The only format version this code reads.
+const VERSION: u64 = 1;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    #[serde(default)]
+    version: Option<serde_json::Value>,
+    #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
+    materials: MaterialList,
+    #[serde(default)]
+    surfaces: Vec<SurfaceFile>,
+    #[serde(default)]
+    meshing: Option<MeshingFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MaterialFile {
+    reflectance: Rgb,
+    #[serde(default)]
+    emission: Rgb,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SurfaceFile {
+    name: String,
+    material: Option<String>,
+    polygon: Option<Vec<[f64; 3]>>,
+    faces: Option<Vec<Vec<[f64; 3]>>>,
+    obj: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MeshingFile {
+    max_edge: Option<f64>,
+}
+
+/// The `materials` object in file order; a repeated name is a syntax-level error.
+#[derive(Default)]
+struct MaterialList(Vec<(String, MaterialFile)>);
+
+impl<'de> Deserialize<'de> for MaterialList {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = MaterialList;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an object mapping material names to materials")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<MaterialList, A::Error> {
+                let mut out: Vec<(String, MaterialFile)> = Vec::new();
+                while let Some(name) = map.next_key::<String>()? {
+                    if out.iter().any(|(n, _)| *n == name) {
+                        return Err(de::Error::custom(format!("duplicate material `{name}`")));
+                    }
+                    let m = map.next_value::<MaterialFile>()?;
+                    out.push((name, m));
+                }
+                Ok(MaterialList(out))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
+/// Loads a JSON scene file; OBJ paths in it are relative to its directory.
+pub(crate) fn load_json_scene(path: &Path) -> Result<Scene, SceneError> {
+    let text = obj::read_text(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
+        source,
+    })?;
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut scene = parse_json_scene(&text, path, Some(dir))?;
+    scene.source = Some(path.to_path_buf());
+    Ok(scene)
+}
+
+/// Parses and validates JSON scene `text`. `path` names the file in errors; `dir` is the base
+/// of relative `obj` paths (None: the current directory).
+///
+/// # Errors
+/// Every [`SceneError`] a JSON scene can produce; see the module doc of [`super`].
+pub(crate) fn parse_json_scene(
+    text: &str,
+    path: &Path,
+    dir: Option<&Path>,
+) -> Result<Scene, SceneError> {
+    let file: SceneFile = serde_json::from_str(text).map_err(|e| json_error(path, &e))?;
+    let p = || path.to_path_buf();
+
+    if let Some(v) = &file.version {
+        if v.as_u64() != Some(VERSION) {
+            return Err(SceneError::UnsupportedVersion {
+                path: p(),
+                found: v.to_string(),
+            });
+        }
+    }
+    let max_edge = file.meshing.and_then(|m| m.max_edge);
+    if let Some(e) = max_edge {
+        if !(e.is_finite() && e > 0.0) {
+            return Err(SceneError::InvalidMaxEdge {
+                path: p(),
+                max_edge: e,
+            });
+        }
+    }
+
+    let mut materials = Vec::with_capacity(file.materials.0.len());
+    for (name, m) in file.materials.0 {
+        let m = Material {
+            name,
+            reflectance: m.reflectance,
+            emission: m.emission,
+        };
+        check_material(path, None, None, &m)?;
+        materials.push(m);
+    }
+    let declared = materials.len();
+
+    if file.surfaces.is_empty() {
+        return Err(SceneError::EmptyScene { path: p() });
+    }
+    let mut warnings = Vec::new();
+    let mut surfaces = Vec::with_capacity(file.surfaces.len());
+    for s in file.surfaces {
+        let found: Vec<String> = [
+            ("polygon", s.polygon.is_some()),
+            ("faces", s.faces.is_some()),
+            ("obj", s.obj.is_some()),
+        ]
+        .iter()
+        .filter(|(_, present)| *present)
+        .map(|(k, _)| k.to_string())
+        .collect();
+        if found.len() != 1 {
+            return Err(SceneError::Geometry {
+                path: p(),
+                surface: s.name,
+                found,
+            });
+        }
+        let material = match &s.material {
+            Some(m) => Some(
+                materials[..declared]
+                    .iter()
+                    .position(|x| x.name == *m)
+                    .ok_or_else(|| SceneError::UnknownMaterial {
+                        path: p(),
+                        surface: s.name.clone(),
+                        material: m.clone(),
+                        known: materials[..declared]
+                            .iter()
+                            .map(|x| x.name.clone())
+                            .collect(),
+                    })?,
+            ),
+            None => None,
+        };
+
+        if let Some(obj_path) = &s.obj {
+            let file = dir.unwrap_or(Path::new("")).join(obj_path);
+            surfaces.extend(load_obj_surface(
+                path,
+                &s.name,
+                &file,
+                material,
+                &mut materials,
+                &mut warnings,
+            )?);
+            continue;
+        }
+
+        let Some(material) = material else {
+            return Err(SceneError::MissingMaterial {
+                path: p(),
+                surface: s.name,
+            });
+        };
+        let (polys, indexed) = match (s.polygon, s.faces) {
+            (Some(poly), _) => (vec![poly], false),
+            (None, Some(faces)) => (faces, true),
+            (None, None) => (Vec::new(), true),
+        };
+        if polys.is_empty() {
+            return Err(SceneError::EmptySurface {
+                path: p(),
+                surface: s.name,
+            });
+        }
+        let mut faces = Vec::with_capacity(polys.len());
+        for (k, poly) in polys.into_iter().enumerate() {
+            let vertices = poly.into_iter().map(DVec3::from_array).collect();
+            let face = Polygon::new(vertices).map_err(|source| SceneError::InvalidPolygon {
+                path: p(),
+                line: None,
+                surface: s.name.clone(),
+                face: indexed.then_some(k),
+                source,
+            })?;
+            faces.push(face);
+        }
+        surfaces.push(Surface {
+            name: s.name,
+            material,
+            faces,
+        });
+    }
+    check_unique_names(path, &surfaces)?;
+
+    for (i, m) in materials[..declared].iter().enumerate() {
+        if !surfaces.iter().any(|s| s.material == i) {
+            warnings.push(format!(
+                "{}: material `{}` is not used by any surface",
+                path.display(),
+                m.name
+            ));
+        }
+    }
+
+    Ok(Scene {
+        name: file.name.unwrap_or_else(|| obj::file_stem(path)),
+        materials,
+        surfaces,
+        max_edge,
+        source: None,
+        warnings,
     })
 }
-pub(crate) fn load_json_scene(path: &Path) -> Result<Scene, SceneError> {
-    Err(SceneError::UnknownFormat {
-        path: path.to_path_buf(),
-    })
+
+/// The surfaces of a JSON surface's OBJ file; its errors are wrapped to name the JSON file and
+/// the surface.
+fn load_obj_surface(
+    json: &Path,
+    surface: &str,
+    file: &Path,
+    material: Option<usize>,
+    materials: &mut Vec<Material>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Surface>, SceneError> {
+    let text = obj::read_text(file).map_err(|source| SceneError::MissingFile {
+        path: json.to_path_buf(),
+        line: None,
+        surface: Some(surface.to_string()),
+        kind: "OBJ",
+        file: file.to_path_buf(),
+        source,
+    })?;
+    let naming = Naming::Json { surface, material };
+    let wrap = |source: SceneError| SceneError::InObj {
+        path: json.to_path_buf(),
+        surface: surface.to_string(),
+        source: Box::new(source),
+    };
+    let surfaces = obj::obj_surfaces(&text, file, naming, materials, warnings).map_err(wrap)?;
+    if surfaces.is_empty() {
+        return Err(SceneError::EmptySurface {
+            path: json.to_path_buf(),
+            surface: surface.to_string(),
+        });
+    }
+    Ok(surfaces)
+}
+
+/// Classifies a serde_json error, keeping its line and column.
+fn json_error(path: &Path, e: &serde_json::Error) -> SceneError {
+    let (line, column) = (e.line(), e.column());
+    let full = e.to_string();
+    let suffix = format!(" at line {line} column {column}");
+    let message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+    let key = message
+        .strip_prefix("unknown field `")
+        .and_then(|rest| rest.find('`').map(|end| rest[..end].to_string()));
+    let path: PathBuf = path.to_path_buf();
+    match key {
+        Some(key) => SceneError::UnknownKey {
+            path,
+            line,
+            column,
+            key,
+            message,
+        },
+        None => SceneError::Json {
+            path,
+            line,
+            column,
+            message,
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use meshing::PolygonError;
+
+    fn parse(text: &str) -> Result<Scene, SceneError> {
+        parse_json_scene(text, Path::new("s.json"), None)
+    }
+
+    const MATS: &str = r#""materials": {"w": {"reflectance": [0.5, 0.5, 0.5]}}"#;
+
+    fn with_surfaces(surfaces: &str) -> String {
+        format!(r#"{{ {MATS}, "surfaces": [{surfaces}] }}"#)
+    }
+
+    const FLOOR: &str =
+        r#"{"name": "floor", "material": "w", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]}"#;
+
+    #[test]
+    fn minimal_scene_loads() {
+        let s = parse(&with_surfaces(FLOOR)).unwrap();
+        assert_eq!(s.name, "s");
+        assert_eq!(s.surfaces.len(), 1);
+        assert_eq!(s.surfaces[0].faces.len(), 1);
+        assert_eq!(s.materials[0].emission, Rgb::BLACK);
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    }
+
+    #[test]
+    fn unknown_keys_name_the_key_and_position() {
+        let text = with_surfaces(
+            r#"{"name": "floor", "materal": "w", "polygon": [[0,0,0],[1,0,0],[1,1,0]]}"#,
+        );
+        match parse(&text).unwrap_err() {
+            SceneError::UnknownKey {
+                key, line, column, ..
+            } => {
+                assert_eq!(key, "materal");
+                assert_eq!(line, 1);
+                assert!(column > 0);
+            }
+            e => panic!("expected UnknownKey, got {e:?}"),
+        }
+        let text = r#"{"surfaces": [], "meshing": {"max_egde": 1}}"#;
+        assert!(
+            matches!(parse(text).unwrap_err(), SceneError::UnknownKey { key, .. } if key == "max_egde")
+        );
+    }
+
+    #[test]
+    fn huge_numbers_do_not_become_infinite_coordinates() {
+        let text = with_surfaces(
+            r#"{"name": "floor", "material": "w", "polygon": [[0,0,0],[1e999,0,0],[1,1,0]]}"#,
+        );
+        let e = parse(&text).unwrap_err();
+        let ok = matches!(
+            &e,
+            SceneError::Json { line: 1, .. }
+                | SceneError::InvalidPolygon {
+                    source: PolygonError::NonFinite { .. },
+                    ..
+                }
+        );
+        assert!(ok, "1e999 must be rejected, got {e:?}");
+    }
+
+    #[test]
+    fn duplicate_material_is_an_error_with_position() {
+        let text = r#"{"materials": {"a": {"reflectance": [0,0,0]},
+                        "a": {"reflectance": [0,0,0]}}, "surfaces": []}"#;
+        match parse(text).unwrap_err() {
+            SceneError::Json { line, message, .. } => {
+                assert_eq!(line, 2);
+                assert!(message.contains("duplicate material `a`"), "{message}");
+            }
+            e => panic!("expected Json, got {e:?}"),
+        }
+    }
+
+    #[test]
+    fn version_other_than_one_is_rejected() {
+        for v in ["2", "\"1\"", "1.5", "0"] {
+            let text = format!(r#"{{"version": {v}, {MATS}, "surfaces": [{FLOOR}]}}"#);
+            match parse(&text) {
+                Err(SceneError::UnsupportedVersion { found, .. }) => assert_eq!(found, v),
+                r => panic!("version {v}: expected UnsupportedVersion, got {r:?}"),
+            }
+        }
+        let text = format!(r#"{{"version": 1, {MATS}, "surfaces": [{FLOOR}]}}"#);
+        assert!(parse(&text).is_ok());
+    }
+
+    #[test]
+    fn faces_index_is_reported() {
+        let text = with_surfaces(
+            r#"{"name": "f", "material": "w", "faces": [[[0,0,0],[1,0,0],[1,1,0]],
+                [[0,0,0],[1,0,0],[2,0,0]]]}"#,
+        );
+        let e = parse(&text).unwrap_err();
+        assert!(
+            matches!(&e, SceneError::InvalidPolygon { face: Some(1), surface, .. } if surface == "f"),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("surface `f` face 1"), "{e}");
+    }
+
+    #[test]
+    fn unused_materials_warn() {
+        let text = format!(
+            r#"{{"materials": {{"w": {{"reflectance": [0.5,0.5,0.5]}},
+                "x": {{"reflectance": [0,0,0]}}}}, "surfaces": [{FLOOR}]}}"#
+        );
+        let s = parse(&text).unwrap();
+        assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+        assert!(s.warnings[0].contains("`x`"));
+    }
 }

@@ -3,7 +3,48 @@
 //!
 //! Loading validates everything a later stage relies on (finite coordinates, planar simple
 //! faces, reflectance in [0, 1), emission >= 0) and names the file, line and surface in every
-//! error. Nothing here panics on bad input.
+//! error. Nothing here panics on bad input; recoverable oddities land in [`Scene::warnings`].
+//!
+//! # JSON scene format, version 1 (a public contract: only additions, never changes)
+//!
+//! ```json
+//! {
+//!   "version": 1,
+//!   "name": "two_plates",
+//!   "materials": {
+//!     "white": {"reflectance": [0.75, 0.75, 0.75]},
+//!     "lamp":  {"reflectance": [0.0, 0.0, 0.0], "emission": [3.14159, 3.14159, 3.14159]}
+//!   },
+//!   "surfaces": [
+//!     {"name": "floor", "material": "white", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]},
+//!     {"name": "steps", "material": "white", "faces": [[[0,0,0],[1,0,0],[1,0,1]]]},
+//!     {"name": "blocks", "obj": "blocks.obj"}
+//!   ],
+//!   "meshing": {"max_edge": 0.05}
+//! }
+//! ```
+//!
+//! | key | meaning | default |
+//! |---|---|---|
+//! | `version` | must be 1 | 1 |
+//! | `name` | scene name | file stem |
+//! | `materials.<m>.reflectance` | diffuse rho per channel, each in [0, 1) | required |
+//! | `materials.<m>.emission` | radiant exitance E per channel, W/m^2, >= 0 | `[0, 0, 0]` |
+//! | `surfaces[].name` | unique surface name | required |
+//! | `surfaces[].material` | a key of `materials`; required for `polygon`/`faces`, overrides the MTL for `obj` | none |
+//! | `surfaces[].polygon` | one planar simple polygon, counter-clockwise seen from the front | — |
+//! | `surfaces[].faces` | several such polygons forming one surface | — |
+//! | `surfaces[].obj` | OBJ path relative to the JSON file; all its faces form this surface | — |
+//! | `meshing.max_edge` | longest patch edge, scene units, finite and > 0 | none (caller decides) |
+//!
+//! Each surface has exactly one of `polygon`, `faces`, `obj`. Unknown keys are errors naming
+//! the key. For `obj` without `material`, the OBJ's MTL materials are used; if its faces use
+//! several, the surface is split into one surface per material, named `"<surface>/<mtl name>"`
+//! in order of first use. OBJ rules (groups, default material, skipped zero-area faces) are in
+//! the `obj` module doc; loading an `.obj` directly makes one surface per `g`/`o` group.
+//!
+//! Bad faces in JSON are errors; zero-area faces in OBJ files are skipped with a warning
+//! (exporters emit them routinely). The errors are the variants of [`SceneError`].
 
 mod error;
 mod json;
@@ -47,6 +88,9 @@ pub struct Scene {
     pub max_edge: Option<f64>,
     /// The file it was loaded from (None for the built-in scene).
     pub source: Option<PathBuf>,
+    /// Recoverable oddities met while loading (skipped zero-area OBJ faces, ignored OBJ
+    /// statements, default materials, unused materials), each naming file and line.
+    pub warnings: Vec<String>,
 }
 
 impl Scene {
@@ -54,6 +98,47 @@ impl Scene {
     pub fn material_of(&self, s: usize) -> &Material {
         &self.materials[self.surfaces[s].material]
     }
+}
+
+/// Checks a material: reflectance finite and in [0, 1), emission finite and >= 0, per channel.
+/// `kd_line`/`ke_line` locate the values in `path` when known (MTL files).
+fn check_material(
+    path: &Path,
+    kd_line: Option<usize>,
+    ke_line: Option<usize>,
+    m: &Material,
+) -> Result<(), SceneError> {
+    if !m.reflectance.0.iter().all(|r| (0.0..1.0).contains(r)) {
+        return Err(SceneError::InvalidReflectance {
+            path: path.to_path_buf(),
+            line: kd_line,
+            material: m.name.clone(),
+            reflectance: m.reflectance,
+        });
+    }
+    if !m.emission.0.iter().all(|e| e.is_finite() && *e >= 0.0) {
+        return Err(SceneError::InvalidEmission {
+            path: path.to_path_buf(),
+            line: ke_line,
+            material: m.name.clone(),
+            emission: m.emission,
+        });
+    }
+    Ok(())
+}
+
+/// Fails on the first surface name that occurs twice.
+fn check_unique_names(path: &Path, surfaces: &[Surface]) -> Result<(), SceneError> {
+    let mut seen = std::collections::HashSet::new();
+    for s in surfaces {
+        if !seen.insert(s.name.as_str()) {
+            return Err(SceneError::DuplicateSurface {
+                path: path.to_path_buf(),
+                surface: s.name.clone(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The JSON of the built-in Cornell box (`data/cornell_box.json`).

@@ -1,7 +1,805 @@
-use super::{Scene, SceneError};
-use std::path::Path;
+//! Wavefront OBJ/MTL reading: a small line-based parser of the subset radiosity needs.
+//!
+//! Read: `v x y z [w]`, `f i[/t][/n] ...` (1-based or negative relative indices), `g`/`o` names,
+//! `usemtl`, `mtllib`; from MTL: `newmtl`, `Kd` (reflectance) and `Ke` (emitted exitance,
+//! W/m^2), each with 1 (grey) or 3 values. Everything else (texture coordinates, normals,
+//! smoothing groups, free-form geometry) is ignored; statements that drop geometry (`l`, `p`,
+//! curves) and unknown keywords come back as warnings.
+//!
+//! Why not `tobj`: it panics on valid one-value colours (`Kd 0.8`), does not report line numbers,
+//! and accepts `nan` coordinates; every error here names the file and line. The integration
+//! tests use `tobj` as an independent reader of the shipped files instead.
+//!
+//! | rule | behaviour |
+//! |---|---|
+//! | surface of a face | the latest `g` or `o` name; faces before any get the file stem (`"default"` for a bare `g`) |
+//! | several `usemtl` in one surface | split into surfaces named `"<surface>/<mtl name>"` |
+//! | face without `usemtl` | material `"default"` (reflectance 0.5, no emission), with a warning |
+//! | zero-area face | skipped, with a warning naming the line |
+//! | non-planar / self-intersecting face, NaN vertex, bad index, < 3 vertices | error naming file and line |
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use meshing::{Polygon, PolygonError};
+
+use super::{Material, Scene, SceneError, Surface};
+use crate::color::Rgb;
+
+/// Material given to OBJ faces that have no `usemtl`.
+pub(crate) const DEFAULT_MATERIAL: &str = "default";
+const DEFAULT_REFLECTANCE: f64 = 0.5;
+
+/// Statements that carry nothing radiosity uses; skipped silently.
+const IGNORED: &[&str] = &[
+    "vt",
+    "vn",
+    "vp",
+    "s",
+    "mg",
+    "lod",
+    "usemap",
+    "maplib",
+    "shadow_obj",
+    "trace_obj",
+    "bevel",
+    "c_interp",
+    "d_interp",
+    "cstype",
+    "deg",
+    "bmat",
+    "step",
+    "parm",
+    "trim",
+    "hole",
+    "scrv",
+    "sp",
+    "end",
+    "con",
+    "ctech",
+    "stech",
+];
+/// Statements that carry geometry we cannot use; skipped with a warning.
+const DROPPED: &[&str] = &["l", "p", "curv", "curv2", "surf"];
+
+/// One face as read, before validation.
+struct RawFace {
+    line: usize,
+    group: usize,
+    /// The `usemtl` name in force, with its line.
+    material: Option<String>,
+    vertices: Vec<DVec3>,
+}
+
+/// An OBJ file as read: faces with resolved vertex positions.
+struct ObjFile {
+    path: PathBuf,
+    groups: Vec<String>,
+    faces: Vec<RawFace>,
+    /// `mtllib` file names with their lines.
+    mtllibs: Vec<(String, usize)>,
+    /// The line of the first `usemtl` of each name, to report unknown names.
+    usemtl_lines: HashMap<String, usize>,
+}
+
+/// A material read from an MTL file.
+#[derive(Clone, Debug)]
+struct MtlMaterial {
+    name: String,
+    reflectance: Rgb,
+    emission: Rgb,
+    /// The file it came from, for naming clashes.
+    file: PathBuf,
+}
+
+/// How the surfaces of an OBJ are named and coloured.
+pub(crate) enum Naming<'a> {
+    /// `load(x.obj)`: one surface per group/object.
+    Direct,
+    /// The `obj` of JSON surface `surface`: all faces belong to it; `material`, when given,
+    /// overrides the MTL materials (and the MTL files are not read).
+    Json {
+        surface: &'a str,
+        material: Option<usize>,
+    },
+}
+
+/// Loads an OBJ file (and its MTL files) as a scene.
 pub(crate) fn load_obj_scene(path: &Path) -> Result<Scene, SceneError> {
-    Err(SceneError::UnknownFormat {
+    let text = read_text(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
+        source,
+    })?;
+    let mut materials = Vec::new();
+    let mut warnings = Vec::new();
+    let surfaces = obj_surfaces(&text, path, Naming::Direct, &mut materials, &mut warnings)?;
+    if surfaces.is_empty() {
+        return Err(SceneError::EmptyScene {
+            path: path.to_path_buf(),
+        });
+    }
+    super::check_unique_names(path, &surfaces)?;
+    Ok(Scene {
+        name: file_stem(path),
+        materials,
+        surfaces,
+        max_edge: None,
+        source: Some(path.to_path_buf()),
+        warnings,
     })
+}
+
+/// Reads a file as text; invalid UTF-8 (Latin-1 comments of old exporters) becomes U+FFFD.
+pub(crate) fn read_text(path: &Path) -> std::io::Result<String> {
+    let bytes = std::fs::read(path)?;
+    Ok(String::from_utf8_lossy(&bytes).into_owned())
+}
+
+pub(crate) fn file_stem(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| DEFAULT_MATERIAL.to_string())
+}
+
+/// Parses OBJ `text` (read from `path`, which locates its MTL files) into validated surfaces,
+/// adding the materials they use to `materials`. Zero-area faces are skipped with a warning;
+/// surfaces left without faces are dropped with a warning.
+///
+/// # Errors
+/// Malformed statements, bad indices, non-finite vertices, invalid faces, missing or invalid
+/// MTL files, all naming `path` (or the MTL file) and the line.
+pub(crate) fn obj_surfaces(
+    text: &str,
+    path: &Path,
+    naming: Naming<'_>,
+    materials: &mut Vec<Material>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Surface>, SceneError> {
+    let obj = parse_obj(text, path, warnings)?;
+    let fixed_material = match naming {
+        Naming::Json {
+            material: Some(m), ..
+        } => Some(m),
+        _ => None,
+    };
+    let mtl = if fixed_material.is_some() {
+        Vec::new()
+    } else {
+        load_mtls(&obj, warnings)?
+    };
+
+    // Surface key of each face: (group, material name or None = the default material).
+    let mut keys: Vec<(usize, Option<String>)> = Vec::new();
+    let mut key_of_face = Vec::with_capacity(obj.faces.len());
+    for f in &obj.faces {
+        let group = match naming {
+            Naming::Direct => f.group,
+            Naming::Json { .. } => 0,
+        };
+        let mat = if fixed_material.is_some() {
+            None
+        } else {
+            f.material.clone()
+        };
+        let key = (group, mat);
+        let k = match keys.iter().position(|k| *k == key) {
+            Some(k) => k,
+            None => {
+                keys.push(key);
+                keys.len() - 1
+            }
+        };
+        key_of_face.push(k);
+    }
+
+    // Scene material index of each key.
+    let mut untextured_first_line = None;
+    let mut key_material = Vec::with_capacity(keys.len());
+    for (_, mat) in &keys {
+        let index = match (fixed_material, mat) {
+            (Some(m), _) => m,
+            (None, Some(name)) => {
+                let m = mtl.iter().find(|m| &m.name == name).ok_or_else(|| {
+                    SceneError::UnknownMtlMaterial {
+                        path: obj.path.clone(),
+                        line: obj.usemtl_lines.get(name).copied().unwrap_or(0),
+                        material: name.clone(),
+                    }
+                })?;
+                intern_material(materials, m)
+            }
+            (None, None) => {
+                untextured_first_line = obj
+                    .faces
+                    .iter()
+                    .find(|f| f.material.is_none())
+                    .map(|f| f.line);
+                intern_material(
+                    materials,
+                    &MtlMaterial {
+                        name: DEFAULT_MATERIAL.to_string(),
+                        reflectance: Rgb::splat(DEFAULT_REFLECTANCE),
+                        emission: Rgb::BLACK,
+                        file: PathBuf::new(),
+                    },
+                )
+            }
+        };
+        key_material.push(index);
+    }
+    if let Some(line) = untextured_first_line {
+        warnings.push(format!(
+            "{}:{line}: faces without usemtl get material `{DEFAULT_MATERIAL}` \
+             (reflectance {DEFAULT_REFLECTANCE}, no emission)",
+            obj.path.display()
+        ));
+    }
+
+    // Surface names: the group's, split by material when one group uses several.
+    let names: Vec<String> = keys
+        .iter()
+        .map(|(g, mat)| {
+            let base = match naming {
+                Naming::Direct => obj.groups[*g].clone(),
+                Naming::Json { surface, .. } => surface.to_string(),
+            };
+            let shared = keys.iter().filter(|(g2, _)| g2 == g).count() > 1;
+            if shared {
+                format!("{base}/{}", mat.as_deref().unwrap_or(DEFAULT_MATERIAL))
+            } else {
+                base
+            }
+        })
+        .collect();
+
+    let mut surfaces: Vec<Surface> = names
+        .iter()
+        .zip(&key_material)
+        .map(|(name, &material)| Surface {
+            name: name.clone(),
+            material,
+            faces: Vec::new(),
+        })
+        .collect();
+    for (f, &k) in obj.faces.into_iter().zip(&key_of_face) {
+        match Polygon::new(f.vertices) {
+            Ok(p) => surfaces[k].faces.push(p),
+            Err(PolygonError::ZeroArea { .. }) => warnings.push(format!(
+                "{}:{}: skipped a zero-area face of surface `{}`",
+                obj.path.display(),
+                f.line,
+                surfaces[k].name
+            )),
+            Err(source) => {
+                return Err(SceneError::InvalidPolygon {
+                    path: obj.path.clone(),
+                    line: Some(f.line),
+                    surface: surfaces[k].name.clone(),
+                    face: None,
+                    source,
+                })
+            }
+        }
+    }
+    surfaces.retain(|s| {
+        if s.faces.is_empty() {
+            warnings.push(format!(
+                "{}: surface `{}` has no faces left and is dropped",
+                obj.path.display(),
+                s.name
+            ));
+        }
+        !s.faces.is_empty()
+    });
+    Ok(surfaces)
+}
+
+/// Adds `m` to `materials` unless an equal one (same name and values) is there; a different
+/// material of the same name is added as `"<name> (<mtl file name>)"`.
+fn intern_material(materials: &mut Vec<Material>, m: &MtlMaterial) -> usize {
+    let candidate = |name: String| Material {
+        name,
+        reflectance: m.reflectance,
+        emission: m.emission,
+    };
+    let mut wanted = candidate(m.name.clone());
+    if let Some(i) = materials.iter().position(|x| x.name == wanted.name) {
+        if materials[i] == wanted {
+            return i;
+        }
+        let file = m
+            .file
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        wanted = candidate(format!("{} ({file})", m.name));
+        if let Some(i) = materials.iter().position(|x| *x == wanted) {
+            return i;
+        }
+    }
+    materials.push(wanted);
+    materials.len() - 1
+}
+
+fn syntax(path: &Path, line: usize, message: String) -> SceneError {
+    SceneError::Syntax {
+        path: path.to_path_buf(),
+        line,
+        message,
+    }
+}
+
+fn parse_number(path: &Path, line: usize, token: &str) -> Result<f64, SceneError> {
+    token
+        .parse::<f64>()
+        .map_err(|_| syntax(path, line, format!("`{}` is not a number", shorten(token))))
+}
+
+/// Keeps messages about junk input short.
+fn shorten(s: &str) -> String {
+    const MAX: usize = 24;
+    if s.chars().count() <= MAX {
+        s.to_string()
+    } else {
+        format!("{}...", s.chars().take(MAX).collect::<String>())
+    }
+}
+
+/// Warns once per kind of skipped statement.
+#[derive(Default)]
+struct Skipped(BTreeMap<String, (usize, usize)>);
+
+impl Skipped {
+    fn add(&mut self, keyword: &str, line: usize) {
+        self.0
+            .entry(shorten(keyword))
+            .and_modify(|(n, _)| *n += 1)
+            .or_insert((1, line));
+    }
+
+    fn report(self, path: &Path, what: &str, warnings: &mut Vec<String>) {
+        const MAX_KINDS: usize = 8;
+        let kinds = self.0.len();
+        for (keyword, (count, line)) in self.0.into_iter().take(MAX_KINDS) {
+            warnings.push(format!(
+                "{}:{line}: ignored {count} `{keyword}` statement(s) ({what})",
+                path.display()
+            ));
+        }
+        if kinds > MAX_KINDS {
+            warnings.push(format!(
+                "{}: ignored {} more kinds of unknown statements",
+                path.display(),
+                kinds - MAX_KINDS
+            ));
+        }
+    }
+}
+
+fn parse_obj(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<ObjFile, SceneError> {
+    let mut vertices: Vec<DVec3> = Vec::new();
+    let mut obj = ObjFile {
+        path: path.to_path_buf(),
+        groups: vec![file_stem(path)],
+        faces: Vec::new(),
+        mtllibs: Vec::new(),
+        usemtl_lines: HashMap::new(),
+    };
+    let mut group = 0;
+    let mut material: Option<String> = None;
+    let mut dropped = Skipped::default();
+    let mut unknown = Skipped::default();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let content = raw.split('#').next().unwrap_or("");
+        let mut tokens = content.split_whitespace();
+        let Some(keyword) = tokens.next() else {
+            continue;
+        };
+        let rest = || content.trim_start()[keyword.len()..].trim().to_string();
+        match keyword {
+            "v" => {
+                let coords: Vec<&str> = tokens.collect();
+                if coords.len() < 3 {
+                    return Err(syntax(
+                        path,
+                        line,
+                        format!("vertex needs 3 coordinates, got {}", coords.len()),
+                    ));
+                }
+                let mut p = [0.0; 3];
+                for (c, t) in p.iter_mut().zip(&coords) {
+                    *c = parse_number(path, line, t)?;
+                }
+                if p.iter().any(|c| !c.is_finite()) {
+                    return Err(SceneError::NonFiniteVertex {
+                        path: path.to_path_buf(),
+                        line,
+                    });
+                }
+                vertices.push(DVec3::from_array(p));
+            }
+            "f" => {
+                let mut face = Vec::new();
+                for t in tokens {
+                    let first = t.split('/').next().unwrap_or("");
+                    let index: i64 = first.parse().map_err(|_| {
+                        syntax(
+                            path,
+                            line,
+                            format!("`{}` is not a vertex index", shorten(t)),
+                        )
+                    })?;
+                    let n = vertices.len();
+                    let resolved = if index > 0 {
+                        usize::try_from(index - 1).ok().filter(|&k| k < n)
+                    } else if index < 0 {
+                        usize::try_from(index.unsigned_abs())
+                            .ok()
+                            .and_then(|back| n.checked_sub(back))
+                    } else {
+                        None
+                    };
+                    let k = resolved.ok_or(SceneError::BadIndex {
+                        path: path.to_path_buf(),
+                        line,
+                        index,
+                        vertex_count: n,
+                    })?;
+                    face.push(vertices[k]);
+                }
+                if face.len() < 3 {
+                    return Err(SceneError::TooFewFaceVertices {
+                        path: path.to_path_buf(),
+                        line,
+                        count: face.len(),
+                    });
+                }
+                obj.faces.push(RawFace {
+                    line,
+                    group,
+                    material: material.clone(),
+                    vertices: face,
+                });
+            }
+            "g" | "o" => {
+                let mut name = rest();
+                if name.is_empty() {
+                    name = DEFAULT_MATERIAL.to_string();
+                }
+                group = match obj.groups.iter().position(|g| *g == name) {
+                    Some(g) => g,
+                    None => {
+                        obj.groups.push(name);
+                        obj.groups.len() - 1
+                    }
+                };
+            }
+            "usemtl" => {
+                let name = rest();
+                if name.is_empty() {
+                    return Err(syntax(path, line, "usemtl needs a material name".into()));
+                }
+                obj.usemtl_lines.entry(name.clone()).or_insert(line);
+                material = Some(name);
+            }
+            "mtllib" => {
+                let names: Vec<&str> = tokens.collect();
+                if names.is_empty() {
+                    return Err(syntax(path, line, "mtllib needs a file name".into()));
+                }
+                // Names with spaces are common from some exporters: try the whole rest first.
+                let whole = rest();
+                if names.len() > 1 && obj_dir(path).join(&whole).is_file() {
+                    obj.mtllibs.push((whole, line));
+                } else {
+                    obj.mtllibs
+                        .extend(names.into_iter().map(|n| (n.to_string(), line)));
+                }
+            }
+            k if IGNORED.contains(&k) => {}
+            k if DROPPED.contains(&k) => dropped.add(k, line),
+            k => unknown.add(k, line),
+        }
+    }
+    dropped.report(path, "not polygons", warnings);
+    unknown.report(path, "unknown", warnings);
+    Ok(obj)
+}
+
+fn obj_dir(path: &Path) -> PathBuf {
+    path.parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// Reads every `mtllib` of `obj`, first definition of a name winning.
+fn load_mtls(obj: &ObjFile, warnings: &mut Vec<String>) -> Result<Vec<MtlMaterial>, SceneError> {
+    let mut out: Vec<MtlMaterial> = Vec::new();
+    for (name, line) in &obj.mtllibs {
+        let file = obj_dir(&obj.path).join(name);
+        let text = read_text(&file).map_err(|source| SceneError::MissingFile {
+            path: obj.path.clone(),
+            line: Some(*line),
+            surface: None,
+            kind: "MTL",
+            file: file.clone(),
+            source,
+        })?;
+        for m in parse_mtl(&text, &file, warnings)? {
+            if out.iter().any(|o| o.name == m.name) {
+                warnings.push(format!(
+                    "{}: material `{}` is defined again; the first definition is used",
+                    file.display(),
+                    m.name
+                ));
+            } else {
+                out.push(m);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Parses and validates an MTL file: `Kd` in [0, 1), `Ke` >= 0, all finite.
+fn parse_mtl(
+    text: &str,
+    path: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<MtlMaterial>, SceneError> {
+    struct Pending {
+        m: MtlMaterial,
+        kd_line: Option<usize>,
+        ke_line: Option<usize>,
+        line: usize,
+    }
+    let mut out: Vec<Pending> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let content = raw.split('#').next().unwrap_or("");
+        let mut tokens = content.split_whitespace();
+        let Some(keyword) = tokens.next() else {
+            continue;
+        };
+        match keyword {
+            "newmtl" => {
+                let name = content.trim_start()[keyword.len()..].trim().to_string();
+                if name.is_empty() {
+                    return Err(syntax(path, line, "newmtl needs a material name".into()));
+                }
+                out.push(Pending {
+                    m: MtlMaterial {
+                        name,
+                        reflectance: Rgb::BLACK,
+                        emission: Rgb::BLACK,
+                        file: path.to_path_buf(),
+                    },
+                    kd_line: None,
+                    ke_line: None,
+                    line,
+                });
+            }
+            "Kd" | "Ke" => {
+                let Some(p) = out.last_mut() else {
+                    return Err(syntax(path, line, format!("`{keyword}` before any newmtl")));
+                };
+                let values: Vec<&str> = tokens.collect();
+                let colour = match values.as_slice() {
+                    [v] => Rgb::splat(parse_number(path, line, v)?),
+                    [r, g, b] => Rgb::new(
+                        parse_number(path, line, r)?,
+                        parse_number(path, line, g)?,
+                        parse_number(path, line, b)?,
+                    ),
+                    _ => {
+                        return Err(syntax(
+                            path,
+                            line,
+                            format!(
+                                "`{keyword}` needs 1 or 3 numbers (spectral and xyz colours are \
+                                 not supported), got {} values",
+                                values.len()
+                            ),
+                        ))
+                    }
+                };
+                if keyword == "Kd" {
+                    p.m.reflectance = colour;
+                    p.kd_line = Some(line);
+                } else {
+                    p.m.emission = colour;
+                    p.ke_line = Some(line);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut materials = Vec::with_capacity(out.len());
+    for p in out {
+        if p.kd_line.is_none() {
+            warnings.push(format!(
+                "{}:{}: material `{}` has no Kd; its reflectance is 0",
+                path.display(),
+                p.line,
+                p.m.name
+            ));
+        }
+        super::check_material(
+            path,
+            p.kd_line,
+            p.ke_line,
+            &Material {
+                name: p.m.name.clone(),
+                reflectance: p.m.reflectance,
+                emission: p.m.emission,
+            },
+        )?;
+        materials.push(p.m);
+    }
+    Ok(materials)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type Parsed = (Vec<Surface>, Vec<Material>, Vec<String>);
+
+    fn parse(text: &str) -> Result<Parsed, SceneError> {
+        let mut materials = Vec::new();
+        let mut warnings = Vec::new();
+        let s = obj_surfaces(
+            text,
+            Path::new("/nonexistent/t.obj"),
+            Naming::Direct,
+            &mut materials,
+            &mut warnings,
+        )?;
+        Ok((s, materials, warnings))
+    }
+
+    const SQUARE: &str = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n";
+
+    #[test]
+    fn groups_become_surfaces_and_negative_indices_resolve() {
+        let text = format!("{SQUARE}g a\nf 1 2 3\ng b\nf -4/1/1 -2//3 -1\ng a\nf 1 3 4\n");
+        let (s, m, w) = parse(&text).unwrap();
+        let names: Vec<&str> = s.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["a", "b"], "surfaces {names:?}");
+        assert_eq!(s[0].faces.len(), 2);
+        assert_eq!(s[1].faces.len(), 1);
+        assert_eq!(m.len(), 1, "one default material, got {m:?}");
+        assert_eq!(m[0].reflectance, Rgb::splat(DEFAULT_REFLECTANCE));
+        assert_eq!(w.len(), 1, "one warning about the default material: {w:?}");
+    }
+
+    #[test]
+    fn faces_before_any_group_take_the_file_stem() {
+        let (s, ..) = parse(&format!("{SQUARE}f 1 2 3 4\n")).unwrap();
+        assert_eq!(s[0].name, "t");
+    }
+
+    #[test]
+    fn bad_index_names_the_line() {
+        for (face, index) in [("f 1 2 5", 5), ("f 0 1 2", 0), ("f 1 2 -5", -5)] {
+            let e = parse(&format!("{SQUARE}\n{face}\n")).unwrap_err();
+            match &e {
+                SceneError::BadIndex {
+                    line,
+                    index: i,
+                    vertex_count: 4,
+                    ..
+                } => {
+                    assert_eq!((*line, *i), (6, index), "{face}: {e}");
+                }
+                other => panic!("{face}: expected BadIndex, got {other:?}"),
+            }
+            assert!(e.to_string().contains("t.obj:6:"), "{e}");
+        }
+    }
+
+    #[test]
+    fn nan_vertex_and_short_faces_are_errors_with_lines() {
+        let e = parse("v 0 0 0\nv nan 1 0\n").unwrap_err();
+        assert!(
+            matches!(e, SceneError::NonFiniteVertex { line: 2, .. }),
+            "{e:?}"
+        );
+        let e = parse("v 0 0 inf\n").unwrap_err();
+        assert!(
+            matches!(e, SceneError::NonFiniteVertex { line: 1, .. }),
+            "{e:?}"
+        );
+        let e = parse(&format!("{SQUARE}f 1 2\n")).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SceneError::TooFewFaceVertices {
+                    line: 5,
+                    count: 2,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        let e = parse("v 0 0\n").unwrap_err();
+        assert!(matches!(e, SceneError::Syntax { line: 1, .. }), "{e:?}");
+        let e = parse("v 0 0 x\n").unwrap_err();
+        assert!(matches!(e, SceneError::Syntax { line: 1, .. }), "{e:?}");
+    }
+
+    #[test]
+    fn zero_area_faces_are_skipped_with_a_warning() {
+        let text = format!("{SQUARE}v 2 0 0\ng a\nf 1 2 5\nf 1 2 3\n");
+        let (s, _, w) = parse(&text).unwrap();
+        assert_eq!(s[0].faces.len(), 1);
+        assert!(
+            w.iter()
+                .any(|w| w.contains("t.obj:7:") && w.contains("zero-area")),
+            "{w:?}"
+        );
+    }
+
+    #[test]
+    fn non_planar_face_is_an_error_with_line() {
+        let e = parse("v 0 0 0\nv 1 0 0\nv 1 1 0.5\nv 0 1 0\nf 1 2 3 4\n").unwrap_err();
+        match &e {
+            SceneError::InvalidPolygon {
+                line: Some(5),
+                surface,
+                source: PolygonError::NonPlanar { .. },
+                ..
+            } => assert_eq!(surface, "t"),
+            other => panic!("expected NonPlanar at line 5, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn mtl_one_value_colours_and_validation() {
+        let mut w = Vec::new();
+        let m = parse_mtl(
+            "newmtl a\nKd 0.8\nKe 2\nnewmtl b\nKd 0.1 0.2 0.3\n",
+            Path::new("m.mtl"),
+            &mut w,
+        )
+        .unwrap();
+        assert_eq!(m[0].reflectance, Rgb::splat(0.8));
+        assert_eq!(m[0].emission, Rgb::splat(2.0));
+        assert_eq!(m[1].reflectance, Rgb::new(0.1, 0.2, 0.3));
+        assert!(w.is_empty(), "{w:?}");
+
+        let cases = [
+            ("newmtl a\nKd 1.0\n", 2, "reflectance"),
+            ("newmtl a\nKd -0.1 0 0\n", 2, "reflectance"),
+            ("newmtl a\nKd nan\n", 2, "reflectance"),
+            ("newmtl a\nKd 0.5\nKe 0 -1 0\n", 3, "emission"),
+            ("newmtl a\nKd 0.5\nKe inf\n", 3, "emission"),
+            ("Kd 0.5\n", 1, "before any newmtl"),
+            ("newmtl a\nKd 0.5 0.5\n", 2, "1 or 3"),
+            ("newmtl a\nKd spectral x.rfl\n", 2, "1 or 3"),
+        ];
+        for (text, line, needle) in cases {
+            let e = parse_mtl(text, Path::new("m.mtl"), &mut Vec::new()).unwrap_err();
+            let msg = e.to_string();
+            assert!(
+                msg.contains(&format!("m.mtl:{line}:")) && msg.contains(needle),
+                "{text:?}: {msg}"
+            );
+        }
+    }
+
+    #[test]
+    fn interning_reuses_equal_materials_and_renames_clashes() {
+        let mut ms = Vec::new();
+        let m = |r: f64| MtlMaterial {
+            name: "w".into(),
+            reflectance: Rgb::splat(r),
+            emission: Rgb::BLACK,
+            file: PathBuf::from("x/a.mtl"),
+        };
+        assert_eq!(intern_material(&mut ms, &m(0.5)), 0);
+        assert_eq!(intern_material(&mut ms, &m(0.5)), 0);
+        assert_eq!(intern_material(&mut ms, &m(0.4)), 1);
+        assert_eq!(ms[1].name, "w (a.mtl)");
+        assert_eq!(intern_material(&mut ms, &m(0.4)), 1);
+    }
 }
