@@ -183,6 +183,7 @@ pub fn build(input: &VertexExport<'_>, bin_uri: Option<&str>) -> io::Result<(Vec
         }));
         nodes.push(json!({ "name": name, "mesh": meshes.len() - 1 }));
     }
+    // Pad the buffer to 4 bytes so the GLB BIN chunk and the declared byteLength agree.
     buffers.begin_view();
 
     let mut root = json!({
