@@ -519,14 +519,13 @@ mod analytic {
         let method = Analytic::new(&mesh, &trace, AnalyticParams::default());
         let (f, estimates) = compute_dense(&method, &|_| ());
         let n = mesh.patches.len();
-        for i in 0..n {
+        for (i, estimate) in estimates.iter().enumerate() {
             let row: f64 = (0..n).map(|j| f.get(i, j)).sum();
             assert!((row - 1.0).abs() <= 1e-9, "row {i}: sum {row:.15}");
-            assert!((estimates[i].row_sum - row).abs() <= 1e-15);
+            assert!((estimate.row_sum - row).abs() <= 1e-15);
             assert!(
-                f.get(i, i) == 0.0 && estimates[i].error <= 1e-9,
-                "row {i}: {:?}",
-                estimates[i]
+                f.get(i, i) == 0.0 && estimate.error <= 1e-9,
+                "row {i}: {estimate:?}"
             );
             for j in 0..n {
                 let (x, y) = (
