@@ -31,6 +31,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::f64::consts::PI;
+use std::sync::OnceLock;
 
 use glam::{DVec2, DVec3};
 
@@ -315,20 +316,24 @@ fn gauss_legendre01(n: usize) -> Vec<(f64, f64)> {
 /// `int_a F_{dA->b} dA` (`na` the unit normal of `a`) by tensor Gauss-Legendre of doubling order on the Duffy-collapsed
 /// triangles of `a`, subdividing a triangle in four when order 32 has not converged.
 fn area_quadrature(a: &[DVec3], na: DVec3, b: &[DVec3], tol: f64) -> (f64, f64) {
-    let rules: Vec<Vec<(f64, f64)>> = [4, 8, 16, 32]
-        .iter()
-        .map(|&n| gauss_legendre01(n))
-        .collect();
+    static RULES: OnceLock<Vec<Vec<(f64, f64)>>> = OnceLock::new();
+    let rules = RULES.get_or_init(|| {
+        [4, 8, 16, 32]
+            .iter()
+            .map(|&n| gauss_legendre01(n))
+            .collect()
+    });
     let triangle = |p0: DVec3, p1: DVec3, p2: DVec3, rule: &[(f64, f64)]| {
         let area2 = (p1 - p0).cross(p2 - p0).length();
         let mut s = 0.0;
         for &(u, wu) in rule {
             for &(v, wv) in rule {
                 let x = p0 + (p1 - p0) * u + (p2 - p1) * (u * v);
-                s += wu * wv * u * point_to_polygon(x, na, b);
+                // b lies in front of a's plane (clipped by the caller): no clipping per point.
+                s += wu * wv * u * contour_sum(x, na, b);
             }
         }
-        s * area2
+        -s * area2 / (2.0 * PI)
     };
     let mut stack: Vec<([DVec3; 3], u32)> = (1..a.len() - 1)
         .map(|k| ([a[0], a[k], a[k + 1]], 0))
