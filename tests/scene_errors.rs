@@ -250,20 +250,18 @@ fn missing_mtl_names_json_surface_obj_line_and_path() {
         "o.json",
     );
     match &e {
-        SceneError::InObj {
-            surface, source, ..
-        } => {
+        SceneError::InObj { surface, inner, .. } => {
             assert_eq!(surface, "blocks");
             assert!(
                 matches!(
-                    **source,
+                    **inner,
                     SceneError::MissingFile {
                         kind: "MTL",
                         line: Some(1),
                         ..
                     }
                 ),
-                "{source:?}"
+                "{inner:?}"
             );
         }
         e => panic!("expected InObj, got {e:?}"),
@@ -303,7 +301,7 @@ fn non_finite_coordinates_are_errors() {
         SceneError::Json { line, .. } => assert_eq!(*line, 5, "{msg}"),
         SceneError::InvalidPolygon {
             surface,
-            source: PolygonError::NonFinite { .. },
+            error: PolygonError::NonFinite { .. },
             ..
         } => assert_eq!(surface, "floor"),
         e => panic!("expected Json or NonFinite, got {e:?}"),
@@ -350,12 +348,10 @@ fn invalid_polygons_name_the_surface_and_the_polygon_error() {
         let text = scene_json(&format!("{FLOOR},\n{}", polygon_surface("plate", pts)));
         let (e, msg) = load_err(&[("p.json", &text)], "p.json");
         match &e {
-            SceneError::InvalidPolygon {
-                surface, source, ..
-            } => {
+            SceneError::InvalidPolygon { surface, error, .. } => {
                 assert_eq!(surface, "plate", "{what}");
-                assert!(is_expected(source), "{what}: got {source:?}");
-                assert_mentions(&msg, &[&source.to_string()]);
+                assert!(is_expected(error), "{what}: got {error:?}");
+                assert_mentions(&msg, &[&error.to_string()]);
             }
             e => panic!("{what}: expected InvalidPolygon, got {e:?}"),
         }
@@ -405,7 +401,7 @@ fn obj_face_errors_carry_the_line() {
     assert!(
         matches!(
             &e,
-            SceneError::InvalidPolygon { line: Some(6), surface, source: PolygonError::NonPlanar { .. }, .. }
+            SceneError::InvalidPolygon { line: Some(6), surface, error: PolygonError::NonPlanar { .. }, .. }
                 if surface == "bent"
         ),
         "{e:?}"

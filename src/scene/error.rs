@@ -11,7 +11,9 @@ use crate::color::Rgb;
 /// Why a scene could not be loaded.
 ///
 /// Display strings start with `file:line:` (or `file:line:column:` for JSON syntax), like a
-/// compiler's, when the position is known.
+/// compiler's, when the position is known. They are self-contained: the wrapped I/O, polygon
+/// and OBJ errors are part of the message and not exposed as `source()`, so printing the cause
+/// chain (`{:#}` with anyhow) does not repeat them.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The path has neither a `.json` nor an `.obj` extension.
@@ -19,17 +21,16 @@ pub enum SceneError {
     UnknownFormat { path: PathBuf },
 
     /// The scene file itself could not be read.
-    #[error("{}: cannot read the file: {source}", path.display())]
+    #[error("{}: cannot read the file: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
 
     /// A file the scene refers to (an OBJ from a JSON surface, an MTL from `mtllib`) could not
     /// be read. `path` is the referring file, `line` the referring line when it is an OBJ.
     #[error(
-        "{}{}: cannot read {kind} file {}: {source}",
+        "{}{}: cannot read {kind} file {}: {error}",
         loc(path, *line),
         in_surface(surface.as_deref()),
         file.display()
@@ -42,8 +43,7 @@ pub enum SceneError {
         kind: &'static str,
         /// The referenced path as resolved (relative to the referring file's directory).
         file: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
 
     /// The JSON is malformed, has a wrong type, or misses a required key.
@@ -123,7 +123,7 @@ pub enum SceneError {
     /// self-intersecting. `face` is its index in the surface's `faces` (None for `polygon`);
     /// `line` is the OBJ line of the face.
     #[error(
-        "{}: surface `{surface}`{}: {source}",
+        "{}: surface `{surface}`{}: {error}",
         loc(path, *line),
         face.map(|f| format!(" face {f}")).unwrap_or_default()
     )]
@@ -132,8 +132,7 @@ pub enum SceneError {
         line: Option<usize>,
         surface: String,
         face: Option<usize>,
-        #[source]
-        source: PolygonError,
+        error: PolygonError,
     },
 
     /// A reflectance channel is outside [0, 1) or not finite.
@@ -201,12 +200,11 @@ pub enum SceneError {
 
     /// An error in the OBJ file of a JSON surface: names the JSON file and the surface, and
     /// wraps the error naming the OBJ/MTL file and line.
-    #[error("{}: surface `{surface}`: {source}", path.display())]
+    #[error("{}: surface `{surface}`: {inner}", path.display())]
     InObj {
         path: PathBuf,
         surface: String,
-        #[source]
-        source: Box<SceneError>,
+        inner: Box<SceneError>,
     },
 }
 
@@ -214,7 +212,7 @@ impl SceneError {
     /// The innermost error: for [`SceneError::InObj`] the OBJ/MTL error it wraps, else `self`.
     pub fn innermost(&self) -> &SceneError {
         match self {
-            SceneError::InObj { source, .. } => source.innermost(),
+            SceneError::InObj { inner, .. } => inner.innermost(),
             e => e,
         }
     }

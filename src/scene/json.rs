@@ -88,9 +88,9 @@ impl<'de> Deserialize<'de> for MaterialList {
 
 /// Loads a JSON scene file; OBJ paths in it are relative to its directory.
 pub(crate) fn load_json_scene(path: &Path) -> Result<Scene, SceneError> {
-    let text = obj::read_text(path).map_err(|source| SceneError::Io {
+    let text = obj::read_text(path).map_err(|error| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut scene = parse_json_scene(&text, path, Some(dir))?;
@@ -214,12 +214,12 @@ pub(crate) fn parse_json_scene(
         let mut faces = Vec::with_capacity(polys.len());
         for (k, poly) in polys.into_iter().enumerate() {
             let vertices = poly.into_iter().map(DVec3::from_array).collect();
-            let face = Polygon::new(vertices).map_err(|source| SceneError::InvalidPolygon {
+            let face = Polygon::new(vertices).map_err(|error| SceneError::InvalidPolygon {
                 path: p(),
                 line: None,
                 surface: s.name.clone(),
                 face: indexed.then_some(k),
-                source,
+                error,
             })?;
             faces.push(face);
         }
@@ -261,19 +261,19 @@ fn load_obj_surface(
     materials: &mut Vec<Material>,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<Surface>, SceneError> {
-    let text = obj::read_text(file).map_err(|source| SceneError::MissingFile {
+    let text = obj::read_text(file).map_err(|error| SceneError::MissingFile {
         path: json.to_path_buf(),
         line: None,
         surface: Some(surface.to_string()),
         kind: "OBJ",
         file: file.to_path_buf(),
-        source,
+        error,
     })?;
     let naming = Naming::Json { surface, material };
-    let wrap = |source: SceneError| SceneError::InObj {
+    let wrap = |inner: SceneError| SceneError::InObj {
         path: json.to_path_buf(),
         surface: surface.to_string(),
-        source: Box::new(source),
+        inner: Box::new(inner),
     };
     let surfaces = obj::obj_surfaces(&text, file, naming, materials, warnings).map_err(wrap)?;
     if surfaces.is_empty() {
@@ -371,7 +371,7 @@ mod tests {
             &e,
             SceneError::Json { line: 1, .. }
                 | SceneError::InvalidPolygon {
-                    source: PolygonError::NonFinite { .. },
+                    error: PolygonError::NonFinite { .. },
                     ..
                 }
         );

@@ -107,9 +107,9 @@ pub(crate) enum Naming<'a> {
 
 /// Loads an OBJ file (and its MTL files) as a scene.
 pub(crate) fn load_obj_scene(path: &Path) -> Result<Scene, SceneError> {
-    let text = read_text(path).map_err(|source| SceneError::Io {
+    let text = read_text(path).map_err(|error| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     let mut materials = Vec::new();
     let mut warnings = Vec::new();
@@ -271,13 +271,13 @@ pub(crate) fn obj_surfaces(
                 f.line,
                 surfaces[k].name
             )),
-            Err(source) => {
+            Err(error) => {
                 return Err(SceneError::InvalidPolygon {
                     path: obj.path.clone(),
                     line: Some(f.line),
                     surface: surfaces[k].name.clone(),
                     face: None,
-                    source,
+                    error,
                 })
             }
         }
@@ -517,13 +517,13 @@ fn load_mtls(obj: &ObjFile, warnings: &mut Vec<String>) -> Result<Vec<MtlMateria
     let mut out: Vec<MtlMaterial> = Vec::new();
     for (name, line) in &obj.mtllibs {
         let file = obj_dir(&obj.path).join(name);
-        let text = read_text(&file).map_err(|source| SceneError::MissingFile {
+        let text = read_text(&file).map_err(|error| SceneError::MissingFile {
             path: obj.path.clone(),
             line: Some(*line),
             surface: None,
             kind: "MTL",
             file: file.clone(),
-            source,
+            error,
         })?;
         for m in parse_mtl(&text, &file, warnings)? {
             if out.iter().any(|o| o.name == m.name) {
@@ -746,7 +746,7 @@ mod tests {
             SceneError::InvalidPolygon {
                 line: Some(5),
                 surface,
-                source: PolygonError::NonPlanar { .. },
+                error: PolygonError::NonPlanar { .. },
                 ..
             } => assert_eq!(surface, "t"),
             other => panic!("expected NonPlanar at line 5, got {other:?}"),
