@@ -683,6 +683,32 @@ fn cornell_box_areas_match_the_published_dimensions() {
     assert_eq!(lamp.reflectance, Rgb::splat(0.78));
 }
 
+#[test]
+fn cornell_box_faces_of_a_surface_meet_without_t_junctions() {
+    // A vertex of one face strictly inside an edge of another face of the same surface would
+    // leave a crack between their meshes.
+    let s = scene::cornell_box();
+    for surface in &s.surfaces {
+        for (i, a) in surface.faces.iter().enumerate() {
+            for (j, b) in surface.faces.iter().enumerate() {
+                let vb = b.vertices();
+                for k in 0..vb.len() {
+                    let (p, q) = (vb[k], vb[(k + 1) % vb.len()]);
+                    for &v in a.vertices() {
+                        let t = (v - p).dot(q - p) / (q - p).length_squared();
+                        let off = (p + (q - p) * t - v).length();
+                        assert!(
+                            !(i != j && off < 1e-9 && t > 1e-9 && t < 1.0 - 1e-9),
+                            "{}: vertex {v} of face {i} splits edge {p}-{q} of face {j}",
+                            surface.name
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Total area per material name.
 fn area_per_material(s: &Scene) -> Vec<(String, f64)> {
     let mut out: Vec<(String, f64)> = Vec::new();
@@ -742,7 +768,7 @@ fn cornell_box_json_file_obj_file_and_built_in_agree() {
 #[test]
 fn shipped_obj_files_agree_with_an_independent_reader() {
     for (file, faces, area) in [
-        ("cornell_box.obj", 20, None),
+        ("cornell_box.obj", 24, None),
         ("scenes/closed_cube.obj", 6, Some(6.0)),
     ] {
         let path = data(file);
@@ -927,4 +953,78 @@ fn garbage_never_panics() {
         )));
     }
     assert!(failed > 0 && loaded > 0, "loaded {loaded}, failed {failed}");
+}
+
+/// The error fixtures shipped in `data/test/` (for CLI tests and users) fail as documented.
+#[test]
+fn shipped_error_fixtures_fail_with_their_variant() {
+    type Check = fn(&SceneError) -> bool;
+    let cases: [(&str, Check, &[&str]); 8] = [
+        (
+            "syntax_error.json",
+            |e| matches!(e, SceneError::Json { line: 4, .. }),
+            &["syntax_error.json:4:"],
+        ),
+        (
+            "unknown_key.json",
+            |e| matches!(e, SceneError::UnknownKey { key, line: 4, .. } if key == "materail"),
+            &["unknown_key.json:4:", "`materail`"],
+        ),
+        (
+            "unknown_material.json",
+            |e| matches!(e, SceneError::UnknownMaterial { .. }),
+            &["unknown_material.json", "`floor`", "`whte`"],
+        ),
+        (
+            "missing_obj.json",
+            |e| matches!(e, SceneError::MissingFile { kind: "OBJ", .. }),
+            &["missing_obj.json", "`blocks`", "does_not_exist.obj"],
+        ),
+        (
+            "non_planar.json",
+            |e| {
+                matches!(
+                    e,
+                    SceneError::InvalidPolygon {
+                        error: PolygonError::NonPlanar { .. },
+                        ..
+                    }
+                )
+            },
+            &["non_planar.json", "`bent`"],
+        ),
+        (
+            "reflectance_one.json",
+            |e| matches!(e, SceneError::InvalidReflectance { .. }),
+            &["reflectance_one.json", "`mirror`"],
+        ),
+        (
+            "bad_index.obj",
+            |e| {
+                matches!(
+                    e,
+                    SceneError::BadIndex {
+                        line: 5,
+                        index: 4,
+                        ..
+                    }
+                )
+            },
+            &["bad_index.obj:5:"],
+        ),
+        (
+            "nan_vertex.obj",
+            |e| matches!(e, SceneError::NonFiniteVertex { line: 3, .. }),
+            &["nan_vertex.obj:3:"],
+        ),
+    ];
+    for (file, check, needles) in cases {
+        match scene::load(&data(&format!("test/{file}"))) {
+            Ok(_) => panic!("data/test/{file} loaded"),
+            Err(e) => {
+                assert!(check(&e), "data/test/{file}: unexpected {e:?}");
+                assert_mentions(&e.to_string(), needles);
+            }
+        }
+    }
 }
