@@ -171,3 +171,46 @@ pub fn random_nonreciprocal(n: usize, closure: f64, rng: &mut SplitMix64) -> Den
     }
     m
 }
+
+/// A random closed reciprocal matrix: a symmetric kernel `K_ij` uniform in [0, 1) (zero
+/// diagonal) scaled by symmetric Sinkhorn iteration (Knight 2008) to transfers
+/// `T = D K D` with row sums `A_i`, then `F_ij = T_ij / A_i`: reciprocal to rounding and rows
+/// summing to 1 within about 1e-12.
+pub fn random_closed_reciprocal(area: &[f64], rng: &mut SplitMix64) -> DenseMatrix {
+    let n = area.len();
+    let mut k = DenseMatrix::zeros(n);
+    for i in 0..n {
+        for j in i + 1..n {
+            let v = rng.next_f64();
+            k.row_mut(i)[j] = v;
+            k.row_mut(j)[i] = v;
+        }
+    }
+    let mut d = vec![1.0; n];
+    for _ in 0..500 {
+        let mut worst = 0.0f64;
+        let next: Vec<f64> = (0..n)
+            .map(|i| {
+                let s: f64 = k.row(i).iter().zip(&d).map(|(k, d)| k * d).sum();
+                worst = worst.max((d[i] * s / area[i] - 1.0).abs());
+                if s > 0.0 {
+                    (d[i] * area[i] / s).sqrt()
+                } else {
+                    d[i]
+                }
+            })
+            .collect();
+        d = next;
+        if worst < 1e-13 {
+            break;
+        }
+    }
+    for i in 0..n {
+        let di = d[i];
+        let ai = area[i];
+        for (f, dj) in k.row_mut(i).iter_mut().zip(&d) {
+            *f *= di * dj / ai;
+        }
+    }
+    k
+}

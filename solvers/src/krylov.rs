@@ -160,7 +160,7 @@ impl KrylovSolver {
                 let mut alpha = [0.0; 3];
                 for c in 0..3 {
                     if rz[c] > 0.0 {
-                        if !(pq[c] > 0.0) {
+                        if pq[c].is_nan() || pq[c] <= 0.0 {
                             breakdown = true;
                             break 'outer Verdict::Stopped;
                         }

@@ -14,6 +14,9 @@
 //! (gathering sweeps, optional SOR), [`shooting`] (progressive refinement), [`krylov`]
 //! (CG on the symmetric form, BiCGStab otherwise); [`sparse`] is a thresholded CSR operator.
 
+// Index loops over parallel per-patch arrays (B, dB, rho, A) read closer to the maths.
+#![allow(clippy::needless_range_loop)]
+
 pub mod bench;
 pub mod gauss_seidel;
 pub mod jacobi;

@@ -383,3 +383,33 @@ fn non_finite_and_singular_inputs_are_errors_not_panics() {
     }
     let _ = FormFactorOperator::len(&sys.f);
 }
+
+#[test]
+fn closed_random_reciprocal_generator_is_closed_and_reciprocal() {
+    let mut rng = SplitMix64::new(14);
+    let area = random_areas(40, 100.0, &mut rng);
+    let f = crate::bench::random_closed_reciprocal(&area, &mut rng);
+    let dev = crate::reciprocity_deviation(&f, &area);
+    assert!(dev < 1e-14, "reciprocity deviation {dev:.3e}");
+    for i in 0..40 {
+        let s: f64 = f.row(i).iter().sum();
+        assert!((s - 1.0).abs() < 1e-11, "row {i} sums to {s}");
+    }
+    // rho = 0.99, uniform E: B = 100 E exactly.
+    let sys = System {
+        f,
+        rho: vec![[0.99; 3]; 40],
+        e: vec![[1.0; 3]; 40],
+        area,
+    };
+    for kind in SolverKind::ALL {
+        let s = tight(kind).solve(&sys.problem()).expect("solve");
+        let exact = vec![[100.0; 3]; 40];
+        let d = rel_diff(&s.radiosity, &exact);
+        assert!(
+            d < 1e-9,
+            "{kind}: closed rho = 0.99 error {d:.3e} ({} iterations)",
+            s.iterations
+        );
+    }
+}
