@@ -1,1 +1,139 @@
-//! Geometry and rays: triangles, a BVH, closest-hit and any-hit queries.
+//! Geometry and rays: triangles, a BVH, closest-hit and any-hit queries, and the patch-level
+//! view of them the form factors and the renderer use.
+//!
+//! Every query is exact where it matters for radiosity: the ray/triangle test is watertight
+//! (Woop, Benthin & Wald 2013, [`triangle`]), so a ray through a shared edge or vertex of a
+//! closed mesh always hits; box tests are conservative ([`bvh`]), so the BVH never loses a hit
+//! the triangle test would find; and rays leave surfaces by [`offset_ray_origin`] or by
+//! excluding their own patch ([`TraceMesh::visible`]), so they never hit where they start.
+//!
+//! [`TraceMesh`] wraps a [`Bvh`] over the fan triangles of a [`meshing::Mesh`]'s patches, in
+//! patch order, with the triangle → patch map. [`measure_throughput`] times the queries on
+//! form-factor-like rays for the `bench` subcommand.
+
+mod bench;
+mod bvh;
+mod ray;
+mod triangle;
+
+use std::ops::Range;
+
+use glam::DVec3;
+use meshing::Mesh;
+
+pub use bench::{cornell_like_box, measure_throughput, Throughput};
+pub use bvh::{Aabb, Bvh, MAX_COORDINATE};
+pub use ray::{offset_ray_origin, Hit, Ray, OFFSET_ULPS};
+pub use triangle::{intersect_triangle, TriangleHit};
+
+/// A BVH over the triangles of a patch mesh, with the triangle → patch map.
+#[derive(Clone, Debug)]
+pub struct TraceMesh {
+    bvh: Bvh,
+    /// `patch_of[prim]`.
+    patch_of: Vec<u32>,
+    /// The triangles of patch `p` are `first_prim[p]..first_prim[p + 1]`.
+    first_prim: Vec<u32>,
+}
+
+impl TraceMesh {
+    /// Builds the BVH over every patch's fan triangles ([`meshing::Patch::triangles`]), patch
+    /// by patch, so each patch's triangles are a contiguous range of primitive ids.
+    pub fn new(mesh: &Mesh) -> TraceMesh {
+        let mut triangles = Vec::with_capacity(mesh.patches.len() * 2);
+        let mut patch_of = Vec::with_capacity(mesh.patches.len() * 2);
+        let mut first_prim = Vec::with_capacity(mesh.patches.len() + 1);
+        for (i, patch) in mesh.patches.iter().enumerate() {
+            first_prim.push(triangles.len() as u32);
+            for [a, b, c] in patch.triangles() {
+                triangles.push([
+                    mesh.vertices[a as usize],
+                    mesh.vertices[b as usize],
+                    mesh.vertices[c as usize],
+                ]);
+                patch_of.push(i as u32);
+            }
+        }
+        first_prim.push(triangles.len() as u32);
+        TraceMesh {
+            bvh: Bvh::build(triangles),
+            patch_of,
+            first_prim,
+        }
+    }
+
+    /// The underlying BVH; its primitive ids are the ones [`TraceMesh::patch_of`] maps.
+    pub fn bvh(&self) -> &Bvh {
+        &self.bvh
+    }
+
+    /// The number of patches.
+    pub fn patch_count(&self) -> usize {
+        self.first_prim.len() - 1
+    }
+
+    /// The patch triangle `prim` belongs to.
+    ///
+    /// # Panics
+    /// If `prim` is not a primitive id of this mesh.
+    pub fn patch_of(&self, prim: u32) -> u32 {
+        self.patch_of[prim as usize]
+    }
+
+    /// The primitive ids of `patch`'s triangles.
+    ///
+    /// # Panics
+    /// If `patch >= self.patch_count()`.
+    pub fn patch_prims(&self, patch: u32) -> Range<u32> {
+        self.first_prim[patch as usize]..self.first_prim[patch as usize + 1]
+    }
+
+    /// The nearest hit with `t` in `(t_min, t_max)`; `hit.prim` maps to a patch by
+    /// [`TraceMesh::patch_of`].
+    pub fn closest_hit(&self, ray: &Ray, t_min: f64, t_max: f64) -> Option<Hit> {
+        self.bvh.closest_hit(ray, t_min, t_max)
+    }
+
+    /// Whether anything is hit with `t` in `(t_min, t_max)`.
+    pub fn any_hit(&self, ray: &Ray, t_min: f64, t_max: f64) -> bool {
+        self.bvh.any_hit(ray, t_min, t_max)
+    }
+
+    /// [`TraceMesh::closest_hit`] ignoring the triangles of patch `skip` (the shooter's own).
+    pub fn closest_hit_except(&self, ray: &Ray, t_min: f64, t_max: f64, skip: u32) -> Option<Hit> {
+        let r = self.patch_prims(skip);
+        self.bvh
+            .closest_hit_filtered(ray, t_min, t_max, |p| !r.contains(&p))
+    }
+
+    /// [`TraceMesh::any_hit`] ignoring the triangles of the two patches in `skip` (which may
+    /// be equal).
+    pub fn any_hit_except(&self, ray: &Ray, t_min: f64, t_max: f64, skip: [u32; 2]) -> bool {
+        let (a, b) = (self.patch_prims(skip[0]), self.patch_prims(skip[1]));
+        self.bvh
+            .any_hit_filtered(ray, t_min, t_max, |p| !a.contains(&p) && !b.contains(&p))
+    }
+
+    /// Whether the open segment from `p` (on patch `patch_p`) to `q` (on patch `patch_q`)
+    /// is free of other patches.
+    ///
+    /// The segment meets each (planar, convex) end patch's plane only at its end point, so
+    /// ignoring the two end patches removes the self-intersections without any offset. Hits
+    /// within `OFFSET_ULPS · ε · scale` of either end (rounding-level contact with a patch
+    /// that meets an end patch at an edge) do not count. Coincident points are visible.
+    pub fn visible(&self, p: DVec3, patch_p: u32, q: DVec3, patch_q: u32) -> bool {
+        let d = q - p;
+        let dist = d.length();
+        let eps = OFFSET_ULPS * f64::EPSILON * self.bvh.error_scale();
+        if dist <= 2.0 * eps {
+            return true;
+        }
+        let ray = Ray::new(p, d / dist);
+        !self.any_hit_except(&ray, eps, dist - eps, [patch_p, patch_q])
+    }
+
+    /// [`offset_ray_origin`] with this scene's error scale.
+    pub fn offset_origin(&self, p: DVec3, n: DVec3, dir: DVec3) -> DVec3 {
+        offset_ray_origin(p, n, dir, self.bvh.error_scale())
+    }
+}
