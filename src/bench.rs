@@ -76,12 +76,13 @@ pub fn run(quick: bool) -> Result<()> {
     for (max_edge, mesh, trace) in &meshes {
         let n = mesh.patches.len();
         let sample: Vec<usize> = (0..SAMPLE_ROWS).map(|k| (k * 7919 + 13) % n).collect();
+        let emitters = emitting_patches(&scene, mesh);
         let reference = FormFactorParams {
             kind: FormFactorKind::Analytic,
             visibility_samples: 256,
             ..FormFactorParams::default()
         };
-        let reference = form_factor::make_method(&reference, mesh, trace)?;
+        let reference = form_factor::make_method(&reference, mesh, trace, &emitters)?;
         let ref_rows = rows(reference.as_ref(), &sample, n);
         let mut configs = vec![
             (
@@ -131,7 +132,7 @@ pub fn run(quick: bool) -> Result<()> {
             configs.retain(|c| c.1 != "4096 rays" && c.1 != "res 128");
         }
         for (name, label, params) in configs {
-            let method = form_factor::make_method(&params, mesh, trace)?;
+            let method = form_factor::make_method(&params, mesh, trace, &emitters)?;
             let start = Instant::now();
             let (got, max_err) = rows_with_error(method.as_ref(), &sample, n);
             let secs = start.elapsed().as_secs_f64();
@@ -157,7 +158,9 @@ pub fn run(quick: bool) -> Result<()> {
     println!("|---|---:|---:|---:|---:|---|---:|---:|");
     for (_, mesh, trace) in &meshes {
         let n = mesh.patches.len();
-        let method = form_factor::make_method(&FormFactorParams::default(), mesh, trace)?;
+        let emitters = emitting_patches(&scene, mesh);
+        let method =
+            form_factor::make_method(&FormFactorParams::default(), mesh, trace, &emitters)?;
         let (f, _) = form_factor::compute_dense(method.as_ref(), &|_| {});
         let (reflectance, emission) = pipeline::patch_materials(&scene, mesh);
         let area: Vec<f64> = mesh.patches.iter().map(|p| p.area).collect();
@@ -203,4 +206,11 @@ fn rows_with_error(
         .collect();
     let max_err = out.iter().map(|r| r.1).fold(0.0, f64::max);
     (out.into_iter().map(|r| r.0).collect(), max_err)
+}
+
+fn emitting_patches(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<u32> {
+    let (_, emission) = pipeline::patch_materials(scene, mesh);
+    (0..mesh.patches.len() as u32)
+        .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
+        .collect()
 }

@@ -17,10 +17,13 @@ use radiosity::solvers::{SolverKind, SolverOptions};
 ///
 /// With no arguments, solves the built-in Cornell box and writes its outputs to out/.
 #[derive(Parser, Debug)]
-#[command(name = "radiosity", version, about, long_about = None)]
+#[command(name = "radiosity", version, about, long_about = None, args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// Without a subcommand: `solve` with these arguments.
+    #[command(flatten)]
+    solve: SolveArgs,
 }
 
 #[derive(Subcommand, Debug)]
@@ -96,9 +99,12 @@ struct FormFactorArgs {
     /// Hemicube resolution of the top face, pixels (even).
     #[arg(long, default_value_t = 256)]
     hemicube_res: usize,
-    /// Analytic: shadow rays per patch pair for the visibility fraction.
+    /// Analytic (and Monte Carlo's exact emitter entries): shadow rays per patch pair.
     #[arg(long, default_value_t = 16)]
     visibility_samples: usize,
+    /// Monte Carlo: count rays toward emitters too, instead of exact emitter entries.
+    #[arg(long)]
+    pure_rays: bool,
     /// Bytes the form-factor matrix may use (default: 3/4 of available memory).
     #[arg(long)]
     memory_budget: Option<u64>,
@@ -121,6 +127,7 @@ impl FormFactorArgs {
             seed: self.seed,
             hemicube_res: self.hemicube_res,
             visibility_samples: self.visibility_samples,
+            exact_emitters: !self.pure_rays,
         })
     }
 }
@@ -156,7 +163,7 @@ struct BenchArgs {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run_solve(&default_solve_args()),
+        None => run_solve(&cli.solve),
         Some(Command::Solve(args)) => run_solve(&args),
         Some(Command::Viewfactors(args)) => run_viewfactors(&args),
         Some(Command::Bench(args)) => radiosity::bench::run(args.quick),
@@ -167,13 +174,6 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
-    }
-}
-
-fn default_solve_args() -> SolveArgs {
-    match Cli::parse_from(["radiosity", "solve"]).command {
-        Some(Command::Solve(a)) => a,
-        _ => unreachable!("`solve` parses to the solve command"),
     }
 }
 

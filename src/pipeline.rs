@@ -300,7 +300,10 @@ pub fn solve_scene(
 
     let t = Instant::now();
     let trace = TraceMesh::new(&mesh);
-    let method = form_factor::make_method(&options.form_factor, &mesh, &trace)?;
+    let emitters: Vec<u32> = (0..n as u32)
+        .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
+        .collect();
+    let method = form_factor::make_method(&options.form_factor, &mesh, &trace, &emitters)?;
     let on_demand = options.solver == SolverKind::Shooting;
     let (dense, estimates) = if on_demand {
         (None, Vec::new())
@@ -373,13 +376,21 @@ pub fn solve_scene(
         (None, None) => unreachable!("rows on demand are used only by shooting"),
     };
     let radiosity_std_error = match (&dense, options.form_factor.kind) {
-        (Some(m), FormFactorKind::MonteCarlo) => Some(monte_carlo_std_error(
-            m,
-            &radiosity,
-            &irradiance,
-            &reflectance,
-            options.form_factor.rays_per_patch,
-        )),
+        (Some(m), FormFactorKind::MonteCarlo) => {
+            let mut exact = vec![false; n];
+            if options.form_factor.exact_emitters {
+                for &e in &emitters {
+                    exact[e as usize] = true;
+                }
+            }
+            Some(monte_carlo_std_error(
+                m,
+                &radiosity,
+                &reflectance,
+                &exact,
+                options.form_factor.rays_per_patch,
+            ))
+        }
         _ => None,
     };
     let vertex_radiosity = mesh.vertex_average(&radiosity);
@@ -479,26 +490,35 @@ fn shooting_irradiance(
         .collect()
 }
 
+/// First-order standard error of each patch's radiosity from the Monte Carlo gather: per ray
+/// the gathered value is `B_j` with probability `F_ij`, so `Var = sum_j F_ij B_j^2 - H^2` over
+/// the ray-counted entries (`exact[j]` marks entries computed by the exact kernel, which carry
+/// no sampling noise of the rays), and `se(B_i) = rho_i sqrt(Var / N)`.
 fn monte_carlo_std_error(
     m: &DenseMatrix,
     b: &[[f64; 3]],
-    h: &[[f64; 3]],
     rho: &[[f64; 3]],
+    exact: &[bool],
     rays: usize,
 ) -> Vec<[f64; 3]> {
+    use rayon::prelude::*;
     (0..b.len())
+        .into_par_iter()
         .map(|i| {
+            let mut first = [0.0; 3];
             let mut second = [0.0; 3];
-            for (f, bj) in m.row(i).iter().zip(b) {
+            for (j, (f, bj)) in m.row(i).iter().zip(b).enumerate() {
+                if *f == 0.0 || exact.get(j).copied().unwrap_or(false) {
+                    continue;
+                }
                 for c in 0..3 {
+                    first[c] += f * bj[c];
                     second[c] += f * bj[c] * bj[c];
                 }
             }
-            let mut se = [0.0; 3];
-            for c in 0..3 {
-                se[c] = rho[i][c] * ((second[c] - h[i][c] * h[i][c]).max(0.0) / rays as f64).sqrt();
-            }
-            se
+            std::array::from_fn(|c| {
+                rho[i][c] * ((second[c] - first[c] * first[c]).max(0.0) / rays as f64).sqrt()
+            })
         })
         .collect()
 }

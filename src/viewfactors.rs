@@ -53,7 +53,7 @@ pub fn view_factors(
     pipeline::check_dense_budget(n, pipeline::memory_budget(options))?;
     let t = std::time::Instant::now();
     let trace = TraceMesh::new(&mesh);
-    let method = form_factor::make_method(params, &mesh, &trace)?;
+    let method = form_factor::make_method(params, &mesh, &trace, &[])?;
     progress.begin("form factors", n as u64);
     let (f, estimates) =
         form_factor::compute_dense(method.as_ref(), &|d| progress.update(d as u64));

@@ -137,6 +137,8 @@ pub struct FormFactorParams {
     pub hemicube_res: usize,
     /// Analytic: shadow rays per patch pair for the visibility fraction.
     pub visibility_samples: usize,
+    /// Monte Carlo: entries toward emitting patches from the exact kernel (see [`monte_carlo`]).
+    pub exact_emitters: bool,
 }
 
 impl Default for FormFactorParams {
@@ -147,11 +149,13 @@ impl Default for FormFactorParams {
             seed: 1,
             hemicube_res: 256,
             visibility_samples: 16,
+            exact_emitters: true,
         }
     }
 }
 
-/// The method `params` names, over `mesh` traced by `trace`.
+/// The method `params` names, over `mesh` traced by `trace`; `emitters` lists the emitting
+/// patches (used by Monte Carlo's exact emitter entries; empty for pure geometry).
 ///
 /// # Errors
 /// A parameter the method rejects (e.g. an odd hemicube resolution).
@@ -159,7 +163,19 @@ pub fn make_method<'a>(
     params: &FormFactorParams,
     mesh: &'a Mesh,
     trace: &'a TraceMesh,
+    emitters: &[u32],
 ) -> Result<Box<dyn FormFactorMethod + 'a>, hemicube::HemicubeError> {
+    let analytic = || {
+        analytic::Analytic::new(
+            mesh,
+            trace,
+            analytic::AnalyticParams {
+                visibility_samples: params.visibility_samples,
+                seed: params.seed,
+                ..Default::default()
+            },
+        )
+    };
     Ok(match params.kind {
         FormFactorKind::Hemicube => Box::new(hemicube::Hemicube::new(
             mesh,
@@ -168,22 +184,21 @@ pub fn make_method<'a>(
                 ..Default::default()
             },
         )?),
-        FormFactorKind::MonteCarlo => Box::new(monte_carlo::MonteCarlo::new(
-            mesh,
-            trace,
-            monte_carlo::MonteCarloParams {
-                rays_per_patch: params.rays_per_patch,
-                seed: params.seed,
-            },
-        )),
-        FormFactorKind::Analytic => Box::new(analytic::Analytic::new(
-            mesh,
-            trace,
-            analytic::AnalyticParams {
-                visibility_samples: params.visibility_samples,
-                seed: params.seed,
-                ..Default::default()
-            },
-        )),
+        FormFactorKind::MonteCarlo => {
+            let mc = monte_carlo::MonteCarlo::new(
+                mesh,
+                trace,
+                monte_carlo::MonteCarloParams {
+                    rays_per_patch: params.rays_per_patch,
+                    seed: params.seed,
+                },
+            );
+            Box::new(if params.exact_emitters {
+                mc.with_exact_targets(emitters, analytic())
+            } else {
+                mc
+            })
+        }
+        FormFactorKind::Analytic => Box::new(analytic()),
     })
 }

@@ -16,6 +16,14 @@
 //! | `rays_per_patch` | rays cast from each patch (N)        | 1024    | error ∝ N^-1/2, time ∝ N         |
 //! | `seed`           | seed of the per-patch random streams | 1       | reproducible bits for any threads |
 //!
+//! Exact emitter entries (default in the pipeline): the entries `F_ij` toward emitting patches
+//! j are replaced by the exact kernel times a shadow-ray visibility fraction
+//! ([`super::analytic::Analytic::pair`]); rays that land on those patches are not counted. A
+//! small bright source is what makes ray casting noisy (a 1.4% factor gets ~15 of 1024 rays, a
+//! 26% relative error); the exact entry removes that noise where the solution is most sensitive
+//! to it, and costs one pair evaluation per (patch, emitter patch). Closure then holds to the
+//! Monte Carlo error of the replaced entries instead of exactly.
+//!
 //! Points: the patch's unit square of stratum coordinates is split across its fan triangles by
 //! area and warped with the square-root map, so `k x k` position strata stay strata of equal area;
 //! directions come from a second `k x k` grid of strata, permuted (a Latin-style pairing), which
@@ -23,6 +31,7 @@
 
 use glam::{DVec2, DVec3};
 
+use super::analytic::Analytic;
 use super::{FormFactorMethod, RowEstimate};
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
 use crate::trace::{Ray, TraceMesh};
@@ -62,6 +71,8 @@ pub struct MonteCarlo<'a> {
     mesh: &'a Mesh,
     trace: &'a TraceMesh,
     params: MonteCarloParams,
+    /// Patches whose entries come from the exact kernel instead of ray counts, and the kernel.
+    exact: Option<(Vec<u32>, Vec<bool>, Analytic<'a>)>,
 }
 
 impl<'a> MonteCarlo<'a> {
@@ -74,7 +85,23 @@ impl<'a> MonteCarlo<'a> {
                 rays_per_patch: params.rays_per_patch.max(1),
                 ..params
             },
+            exact: None,
         }
+    }
+
+    /// Entries toward the patches in `targets` (typically the emitters) from `exact` instead of
+    /// ray counts; see the module docs.
+    pub fn with_exact_targets(mut self, targets: &[u32], exact: Analytic<'a>) -> Self {
+        if targets.is_empty() {
+            self.exact = None;
+            return self;
+        }
+        let mut mask = vec![false; self.mesh.patches.len()];
+        for &t in targets {
+            mask[t as usize] = true;
+        }
+        self.exact = Some((targets.to_vec(), mask, exact));
+        self
     }
 
     /// The parameters in use.
@@ -111,6 +138,7 @@ impl<'a> MonteCarlo<'a> {
         let weight = 1.0 / n_rays as f64;
         let mut stats = MonteCarloRowStats::default();
         let mut counts = vec![0u32; out.len()];
+        let mut exact_hits = 0u64;
         for r in 0..n_rays {
             let (up, ud) = if r < strata {
                 let d = perm[r] as usize;
@@ -146,6 +174,9 @@ impl<'a> MonteCarlo<'a> {
                     } else if hit.front {
                         counts[j] += 1;
                         stats.front_hits += 1;
+                        if self.exact.as_ref().is_some_and(|(_, mask, _)| mask[j]) {
+                            exact_hits += 1;
+                        }
                     } else {
                         stats.back_hits += 1;
                     }
@@ -161,7 +192,16 @@ impl<'a> MonteCarlo<'a> {
                 max_se = max_se.max((f * (1.0 - f) * weight).sqrt());
             }
         }
-        let row_sum = stats.front_hits as f64 * weight;
+        let mut row_sum = (stats.front_hits - exact_hits) as f64 * weight;
+        if let Some((targets, _, analytic)) = &self.exact {
+            // Entries from ray counts are replaced, not added to.
+            for j in targets.iter().map(|&j| j as usize).filter(|&j| j != i) {
+                let (f, err) = analytic.pair(i, j);
+                out[j] = f;
+                row_sum += f;
+                max_se = max_se.max(err);
+            }
+        }
         (
             RowEstimate {
                 error: max_se,
