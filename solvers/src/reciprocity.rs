@@ -36,17 +36,23 @@ pub fn reciprocity_deviation(matrix: &DenseMatrix, area: &[f64]) -> f64 {
     }
     let floor = 1e-12 * t_max;
     let mut worst = 0.0f64;
-    for i in 0..n {
-        let row = matrix.row(i);
-        for j in i + 1..n {
-            let a = area[i] * row[j];
-            let b = area[j] * matrix.get(j, i);
-            let scale = a.abs().max(b.abs());
-            if !(a.is_finite() && b.is_finite()) {
-                return f64::INFINITY;
-            }
-            if scale > floor {
-                worst = worst.max((a - b).abs() / scale);
+    // 64 x 64 tiles keep the transposed reads in cache.
+    const TILE: usize = 64;
+    for i0 in (0..n).step_by(TILE) {
+        for j0 in (i0..n).step_by(TILE) {
+            for i in i0..(i0 + TILE).min(n) {
+                let row = matrix.row(i);
+                for j in j0.max(i + 1)..(j0 + TILE).min(n) {
+                    let a = area[i] * row[j];
+                    let b = area[j] * matrix.get(j, i);
+                    let scale = a.abs().max(b.abs());
+                    if !(a.is_finite() && b.is_finite()) {
+                        return f64::INFINITY;
+                    }
+                    if scale > floor {
+                        worst = worst.max((a - b).abs() / scale);
+                    }
+                }
             }
         }
     }
