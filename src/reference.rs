@@ -395,7 +395,13 @@ pub fn surface_reference(
             (m.reflectance.0, m.emission.0)
         })
         .unzip();
-    let patches: Vec<u32> = mesh.surface_patches[s].clone().collect();
+    // A mesh without this surface's range has no patches of it (meshing lists every surface).
+    let patches: Vec<u32> = mesh
+        .surface_patches
+        .get(s)
+        .cloned()
+        .unwrap_or_default()
+        .collect();
     let trace = TraceMesh::new(&mesh);
     let estimates = patch_radiosity_reference(
         &mesh,
@@ -796,12 +802,11 @@ mod tests {
     }
 
     fn assert_within_3_sigma(est: &ReferenceEstimate, expected: [f64; 3], what: &str) {
-        for c in 0..3 {
+        for (c, x) in expected.iter().enumerate() {
             let (b, s) = (est.radiosity[c], est.std_error[c]);
             assert!(
-                (b - expected[c]).abs() <= 3.0 * s + 1e-12 * expected[c].abs(),
-                "{what}, channel {c}: B = {b} ± {s}, expected {}",
-                expected[c]
+                (b - x).abs() <= 3.0 * s + 1e-12 * x.abs(),
+                "{what}, channel {c}: B = {b} ± {s}, expected {x}"
             );
         }
     }
@@ -826,9 +831,9 @@ mod tests {
             .zip(reference(&mesh, &rho, &e, &patches, 4096))
         {
             assert_within_3_sigma(&est, expected, &format!("cube patch {p}"));
-            for c in 0..2 {
+            for (c, x) in expected.iter().enumerate().take(2) {
                 assert!(
-                    est.std_error[c] > 0.0 && est.std_error[c] < 0.015 * expected[c],
+                    est.std_error[c] > 0.0 && est.std_error[c] < 0.015 * x,
                     "patch {p} channel {c}: std error {} not a useful bound",
                     est.std_error[c]
                 );

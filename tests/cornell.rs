@@ -80,7 +80,9 @@ fn stored_reference_is_complete_and_precise() {
 }
 
 /// A fresh run with another seed and few samples agrees with the stored values within four
-/// combined standard errors: the file is not stale.
+/// combined standard errors on patches lit above a fifth of the floor mean (on darker patches
+/// 256 walks may see no light at all, and a zero sample variance says nothing): the file is
+/// not stale.
 #[test]
 fn stored_reference_matches_a_fresh_run() {
     let stored = stored_reference();
@@ -95,14 +97,20 @@ fn stored_reference_matches_a_fresh_run() {
         &|_| {},
     )
     .expect("the built-in Cornell box meshes");
-    // Every 37th patch: a spread over the floor, lit and shadowed.
+    let n = stored.patches.len() as f64;
+    let mean: [f64; 3] =
+        std::array::from_fn(|c| stored.patches.iter().map(|p| p.radiosity[c]).sum::<f64>() / n);
+    // Every 13th patch: a spread over the floor.
     let mut checked = 0;
     let mut z2 = 0.0;
     for (i, (a, b)) in fresh.patches.iter().zip(&stored.patches).enumerate() {
-        if i % 37 != 0 {
+        if i % 13 != 0 {
             continue;
         }
-        for c in 0..3 {
+        for (c, m) in mean.iter().enumerate() {
+            if b.radiosity[c] < 0.2 * m {
+                continue;
+            }
             let s = (a.std_error[c].powi(2) + b.std_error[c].powi(2)).sqrt();
             let d = (a.radiosity[c] - b.radiosity[c]).abs();
             assert!(
@@ -119,7 +127,7 @@ fn stored_reference_matches_a_fresh_run() {
             }
         }
     }
-    assert!(checked >= 30, "only {checked} lit channels compared");
+    assert!(checked >= 100, "only {checked} lit channels compared");
     // The standard errors are honest or conservative: RMS z not above 1.5.
     let rms_z = (z2 / checked as f64).sqrt();
     assert!(rms_z < 1.5, "RMS z {rms_z} over {checked} channels");
