@@ -165,6 +165,10 @@ pub enum SceneError {
     #[error("{}: meshing.max_edge must be a finite length > 0, got {max_edge}", path.display())]
     InvalidMaxEdge { path: PathBuf, max_edge: f64 },
 
+    /// The `camera` object is unusable (see [`super::CameraSpec::problem`]).
+    #[error("{}: camera: {reason}", path.display())]
+    InvalidCamera { path: PathBuf, reason: String },
+
     /// An OBJ vertex has a NaN or infinite coordinate.
     #[error("{}: vertex has a non-finite coordinate", loc(path, Some(*line)))]
     NonFiniteVertex { path: PathBuf, line: usize },

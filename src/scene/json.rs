@@ -13,7 +13,7 @@ use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 
 use super::obj::{self, Naming};
-use super::{check_material, check_unique_names, Material, Scene, SceneError, Surface};
+use super::{check_material, check_unique_names, CameraSpec, Material, Scene, SceneError, Surface};
 use crate::color::Rgb;
 
 /// The only format version this code reads.
@@ -32,6 +32,35 @@ struct SceneFile {
     surfaces: Vec<SurfaceFile>,
     #[serde(default)]
     meshing: Option<MeshingFile>,
+    #[serde(default)]
+    camera: Option<CameraFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFile {
+    position: [f64; 3],
+    look_at: [f64; 3],
+    #[serde(default = "default_up")]
+    up: [f64; 3],
+    #[serde(default = "default_fov")]
+    fov_deg: f64,
+    #[serde(default = "default_side")]
+    width: u32,
+    #[serde(default = "default_side")]
+    height: u32,
+}
+
+fn default_up() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+fn default_fov() -> f64 {
+    40.0
+}
+
+fn default_side() -> u32 {
+    512
 }
 
 #[derive(Deserialize)]
@@ -128,6 +157,24 @@ pub(crate) fn parse_json_scene(
             });
         }
     }
+
+    let camera = match file.camera {
+        None => None,
+        Some(c) => {
+            let spec = CameraSpec {
+                position: DVec3::from_array(c.position),
+                look_at: DVec3::from_array(c.look_at),
+                up: DVec3::from_array(c.up),
+                fov_deg: c.fov_deg,
+                width: c.width,
+                height: c.height,
+            };
+            if let Some(reason) = spec.problem() {
+                return Err(SceneError::InvalidCamera { path: p(), reason });
+            }
+            Some(spec)
+        }
+    };
 
     let mut materials = Vec::with_capacity(file.materials.0.len());
     for (name, m) in file.materials.0 {
@@ -246,6 +293,7 @@ pub(crate) fn parse_json_scene(
         materials,
         surfaces,
         max_edge,
+        camera,
         source: None,
         warnings,
     })
@@ -427,5 +475,36 @@ mod tests {
         let s = parse(&text).unwrap();
         assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
         assert!(s.warnings[0].contains("`x`"));
+    }
+
+    #[test]
+    fn camera_is_optional_defaulted_and_validated() {
+        assert_eq!(parse(&with_surfaces(FLOOR)).unwrap().camera, None);
+        let cam = |c: &str| format!(r#"{{ {MATS}, "surfaces": [{FLOOR}], "camera": {c} }}"#);
+        let s = parse(&cam(r#"{"position": [0, 0, 5], "look_at": [0, 0, 0]}"#)).unwrap();
+        let c = s.camera.expect("camera");
+        assert_eq!(
+            (c.up, c.fov_deg, c.width, c.height),
+            (DVec3::Y, 40.0, 512, 512)
+        );
+        for bad in [
+            r#"{"position": [0, 0, 0], "look_at": [0, 0, 0]}"#,
+            r#"{"position": [0, 5, 0], "look_at": [0, 0, 0]}"#,
+            r#"{"position": [0, 0, 5], "look_at": [0, 0, 0], "fov_deg": 180}"#,
+            r#"{"position": [0, 0, 5], "look_at": [0, 0, 0], "width": 0}"#,
+        ] {
+            assert!(
+                matches!(parse(&cam(bad)), Err(SceneError::InvalidCamera { .. })),
+                "{bad} must be rejected"
+            );
+        }
+        assert!(matches!(
+            parse(&cam(r#"{"position": [0, 0, 5], "look_at": [0, 0, 0], "fovy": 3}"#)),
+            Err(SceneError::UnknownKey { key, .. }) if key == "fovy"
+        ));
+        let c = super::super::cornell_box()
+            .camera
+            .expect("the Cornell box has a camera");
+        assert_eq!((c.width, c.height, c.fov_deg), (512, 512, 39.3));
     }
 }

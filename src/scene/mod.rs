@@ -36,6 +36,13 @@
 //! | `surfaces[].faces` | several such polygons forming one surface | — |
 //! | `surfaces[].obj` | OBJ path relative to the JSON file; all its faces form this surface | — |
 //! | `meshing.max_edge` | longest patch edge, scene units, finite and > 0 | none (caller decides) |
+//! | `camera.position` | eye point, scene units | required in `camera` |
+//! | `camera.look_at` | point the view centre passes through | required in `camera` |
+//! | `camera.up` | up direction (not parallel to the view direction) | `[0, 1, 0]` |
+//! | `camera.fov_deg` | vertical field of view, degrees, in (0, 180) | 40 |
+//! | `camera.width`, `camera.height` | image size in pixels, each in 1..=16384 | 512, 512 |
+//!
+//! Without `camera` the renderer picks a view of the whole scene (see `render::Camera::auto`).
 //!
 //! Each surface has exactly one of `polygon`, `faces`, `obj`. Unknown keys are errors naming
 //! the key. For `obj` without `material`, the OBJ's MTL materials are used; if its faces use
@@ -78,6 +85,53 @@ pub struct Surface {
     pub faces: Vec<Polygon>,
 }
 
+/// A pinhole camera from the scene file: validated (finite, distinct position and look-at, up
+/// not parallel to the view direction, field of view in (0, 180) degrees, size 1..=16384).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraSpec {
+    pub position: glam::DVec3,
+    pub look_at: glam::DVec3,
+    pub up: glam::DVec3,
+    /// Vertical field of view, degrees.
+    pub fov_deg: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Largest image side a scene file may ask for.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
+impl CameraSpec {
+    /// Why this camera is unusable, or None.
+    pub fn problem(&self) -> Option<String> {
+        let finite = [self.position, self.look_at, self.up]
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite || !self.fov_deg.is_finite() {
+            return Some("position, look_at, up and fov_deg must be finite".into());
+        }
+        let dir = self.look_at - self.position;
+        if dir.length() == 0.0 {
+            return Some("position and look_at coincide".into());
+        }
+        if self.up.cross(dir).length() <= 1e-12 * self.up.length() * dir.length() {
+            return Some("up is zero or parallel to the view direction".into());
+        }
+        if !(self.fov_deg > 0.0 && self.fov_deg < 180.0) {
+            return Some(format!("fov_deg {} must lie in (0, 180)", self.fov_deg));
+        }
+        if !(1..=MAX_IMAGE_SIDE).contains(&self.width)
+            || !(1..=MAX_IMAGE_SIDE).contains(&self.height)
+        {
+            return Some(format!(
+                "image size {}x{} must be within 1..={MAX_IMAGE_SIDE} per side",
+                self.width, self.height
+            ));
+        }
+        None
+    }
+}
+
 /// A loaded, validated scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
@@ -86,6 +140,8 @@ pub struct Scene {
     pub surfaces: Vec<Surface>,
     /// `meshing.max_edge` from the scene file, in scene units, if it gives one.
     pub max_edge: Option<f64>,
+    /// The `camera` of the scene file, if it gives one (validated).
+    pub camera: Option<CameraSpec>,
     /// The file it was loaded from (None for the built-in scene).
     pub source: Option<PathBuf>,
     /// Recoverable oddities met while loading (skipped zero-area OBJ faces, ignored OBJ

@@ -125,6 +125,7 @@ pub(crate) fn load_obj_scene(path: &Path) -> Result<Scene, SceneError> {
         materials,
         surfaces,
         max_edge: None,
+        camera: None,
         source: Some(path.to_path_buf()),
         warnings,
     })
