@@ -11,8 +11,10 @@ mod meshing;
 mod trace;
 // Closed cube: B = E / (1 - rho) per channel, from JSON and from OBJ.
 mod closed_cube;
-// The Cornell box: against an independent reference, and energy balance.
+// The Cornell box: the independent path-traced reference.
 mod cornell;
+// The Cornell box solved by the pipeline against that reference, and its energy balance.
+mod cornell_solution;
 // Form factors against closed forms (Howell's catalog), reciprocity, closure, occlusion.
 mod form_factors;
 // Solvers agree with each other and survive the hard cases.

@@ -1,0 +1,124 @@
+//! The Cornell box solved by the default pipeline (Monte Carlo factors with exact emitter
+//! entries, Gauss-Seidel, 20 mm patches) against the independent path-traced reference in
+//! `data/reference/cornell_floor_20mm.json` (patch-average radiosity of every floor patch,
+//! 65536 paths per patch; see `src/reference.rs`).
+//!
+//! Patches that lie mostly under a block (reference below 10% of the floor's mean) are left out
+//! of the relative RMS: their radiosity is near zero and a relative error there measures nothing.
+
+use radiosity::pipeline::SolveOptions;
+use radiosity::scene;
+
+use crate::common;
+
+fn key(c: [f64; 3]) -> [i64; 3] {
+    c.map(|x| (x * 1000.0).round() as i64)
+}
+
+#[test]
+fn floor_matches_the_path_traced_reference() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/reference/cornell_floor_20mm.json"
+    ))
+    .expect("the stored reference");
+    let reference: serde_json::Value = serde_json::from_str(&text).expect("reference JSON");
+    let scene = scene::cornell_box();
+    let solved = common::solve(
+        &scene,
+        &SolveOptions {
+            max_edge: Some(20.0),
+            ..SolveOptions::default()
+        },
+    );
+    let floor = scene
+        .surfaces
+        .iter()
+        .position(|s| s.name == "floor")
+        .expect("a floor");
+    let mut by_centroid = std::collections::HashMap::new();
+    for (i, p) in solved.mesh.patches.iter().enumerate() {
+        if p.surface.0 as usize == floor {
+            by_centroid.insert(key(p.centroid.to_array()), i);
+        }
+    }
+    let patches = reference["patches"].as_array().expect("patches");
+    assert_eq!(
+        patches.len(),
+        by_centroid.len(),
+        "the reference and the mesh disagree on the floor's patches"
+    );
+    let values: Vec<([f64; 3], [f64; 3])> = patches
+        .iter()
+        .map(|p| {
+            let v = |k: &str| -> [f64; 3] { std::array::from_fn(|c| p[k][c].as_f64().unwrap()) };
+            (v("centroid"), v("radiosity"))
+        })
+        .collect();
+    let mean: [f64; 3] =
+        std::array::from_fn(|c| values.iter().map(|v| v.1[c]).sum::<f64>() / values.len() as f64);
+    let (mut sum_sq, mut count, mut worst) = (0.0, 0usize, 0.0f64);
+    let mut within_3se = 0usize;
+    for (centroid, b_ref) in &values {
+        let i = *by_centroid
+            .get(&key(*centroid))
+            .unwrap_or_else(|| panic!("no floor patch at {centroid:?}"));
+        let se = solved
+            .radiosity_std_error
+            .as_ref()
+            .expect("Monte Carlo reports a standard error")[i];
+        for c in 0..3 {
+            if b_ref[c] < 0.1 * mean[c] {
+                continue;
+            }
+            let rel = (solved.radiosity[i][c] - b_ref[c]) / b_ref[c];
+            sum_sq += rel * rel;
+            count += 1;
+            worst = worst.max(rel.abs());
+            if (solved.radiosity[i][c] - b_ref[c]).abs() <= 3.0 * se[c] + 0.01 * b_ref[c] {
+                within_3se += 1;
+            }
+        }
+    }
+    let rms = (sum_sq / count as f64).sqrt();
+    eprintln!(
+        "Cornell floor vs path tracer: RMS relative {rms:.4}, worst {worst:.4} over {count} values"
+    );
+    assert!(count > 1500, "too few compared values: {count}");
+    assert!(
+        rms < 0.02,
+        "floor radiosity RMS relative error {rms:.4} over {count} values (worst {worst:.4})"
+    );
+    // The reported standard error (plus 1% for discretisation) covers most patches.
+    assert!(
+        within_3se as f64 > 0.9 * count as f64,
+        "only {within_3se} of {count} within 3 se + 1%"
+    );
+}
+
+#[test]
+fn energy_balance_of_the_open_box_is_consistent() {
+    let scene = scene::cornell_box();
+    let solved = common::solve(
+        &scene,
+        &SolveOptions {
+            max_edge: Some(60.0),
+            ..SolveOptions::default()
+        },
+    );
+    let e = &solved.energy;
+    for c in 0..3 {
+        assert!(e.emitted[c] > 0.0);
+        // Open at the front: a good part of the light escapes, the rest is absorbed.
+        assert!(
+            e.escaped[c] > 0.1 * e.emitted[c] && e.absorbed[c] > 0.3 * e.emitted[c],
+            "{e:?}"
+        );
+    }
+    // Monte Carlo factors are not exactly reciprocal: the balance holds to their noise.
+    assert!(
+        e.relative_imbalance() < 5e-3,
+        "imbalance {}",
+        e.relative_imbalance()
+    );
+}
