@@ -403,8 +403,6 @@ pub fn solve_scene(
         options,
     );
     timings.total = t_all.elapsed().as_secs_f64();
-    drop(problem);
-    drop(rows);
     drop(method);
     Ok(Solved {
         mesh,

@@ -78,9 +78,9 @@ pub fn view_factors(
         .collect();
     let closure = matrix.iter().map(|r| r.iter().sum()).collect();
     let mut reciprocity_max_error: f64 = 0.0;
-    for a in 0..s {
-        for b in a + 1..s {
-            let (x, y) = (power[a][b], power[b][a]);
+    for (a, row) in power.iter().enumerate() {
+        for (b, &x) in row.iter().enumerate().skip(a + 1) {
+            let y = power[b][a];
             let m = x.max(y);
             if m > 0.0 {
                 reciprocity_max_error = reciprocity_max_error.max((x - y).abs() / m);

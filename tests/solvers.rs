@@ -9,11 +9,11 @@ fn cube() -> DenseMatrix {
     let adjacent = (1.0 - opposite) / 4.0;
     let pair = [1, 0, 3, 2, 5, 4];
     let mut f = DenseMatrix::zeros(6);
-    for i in 0..6 {
+    for (i, &partner) in pair.iter().enumerate() {
         for j in 0..6 {
             f.row_mut(i)[j] = if i == j {
                 0.0
-            } else if pair[i] == j {
+            } else if partner == j {
                 opposite
             } else {
                 adjacent

@@ -36,6 +36,11 @@ pub trait FormFactorMethod: Sync {
     /// The number of patches n.
     fn len(&self) -> usize;
 
+    /// Whether there are no patches.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Computes row i of F into `out` (length n, zeroed by the caller).
     fn row(&self, i: usize, out: &mut [f64]) -> RowEstimate;
 }

@@ -140,8 +140,8 @@ impl<'a> MonteCarlo<'a> {
         let mut counts = vec![0u32; out.len()];
         let mut exact_hits = 0u64;
         for r in 0..n_rays {
-            let (up, ud) = if r < strata {
-                let d = perm[r] as usize;
+            let (up, ud) = if let Some(&d) = perm.get(r) {
+                let d = d as usize;
                 (
                     DVec2::new(
                         ((r % k) as f64 + rng.next_f64()) / k as f64,
