@@ -12,6 +12,7 @@ pub mod export;
 pub mod form_factor;
 pub mod pipeline;
 pub mod reference;
+pub mod render;
 pub mod sampling;
 pub mod scene;
 pub mod trace;

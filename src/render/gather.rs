@@ -1,0 +1,201 @@
+//! Final gathering (Reichert 1992; Lischinski, Tampieri & Greenberg 1993): the radiosity
+//! solution lights the visible points, which are shaded afresh with exact direct light.
+//!
+//! At a visible point `x` on patch `i` (front side, normal `n`):
+//! `L(x) = E_i / pi + rho_i / pi * (H_direct(x) + H_indirect(x))` with
+//! - `H_direct = sum_e E_e F_{dx->e} V_e`: `F_{dx->e}` the exact point-to-polygon factor
+//!   ([`point_to_polygon`]) of each emitter patch `e`, `V_e` the visible fraction of
+//!   `shadow_rays` shadow rays to uniform points of `e`. Exact when `e` is wholly visible or
+//!   wholly hidden; in penumbra, the binomial noise of `V_e` plus the variation of the kernel
+//!   over `e` (first order in the emitter patch size over the distance).
+//! - `H_indirect = (1/N) sum_k (B(y_k) - E(y_k))` over `N = gather_rays` cosine-weighted rays
+//!   (pdf `cos / pi`, so each ray's irradiance estimate is `pi L = B`), `B(y)` the Gouraud
+//!   interpolated radiosity where ray `k` lands, minus that patch's emission (counted in the
+//!   direct term); 0 on back sides and for rays that leave the scene.
+//!
+//! Noise: the standard error of `L(x)` is `rho_i / pi * sqrt(s_B^2 / N + sum_e (E_e F_e)^2
+//! p_e (1 - p_e) / (S - 1))` with `s_B^2` the sample variance of the gathered values,
+//! `p_e` the visible fraction and `S = shadow_rays` (the direct term is taken as exact for
+//! `S = 1`). Bias: the interpolated radiosity's discretisation error enters only the indirect
+//! term, one bounce removed.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `gather_rays` | cosine-weighted rays per visible point | 64 | indirect noise ~ N^-1/2; time ~ N |
+//! | `shadow_rays` | shadow rays per emitter patch | 4 | penumbra noise ~ S^-1/2; time ~ S x emitter patches |
+
+use std::f64::consts::PI;
+
+use glam::{DVec2, DVec3};
+
+use super::gouraud::SurfacePoint;
+use super::Sample;
+use crate::form_factor::analytic::point_to_polygon;
+use crate::pipeline::Solved;
+use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
+use crate::trace::{Ray, TraceMesh};
+
+/// An emitting patch, ready for sampling.
+#[derive(Clone, Debug)]
+pub(crate) struct Emitter {
+    pub patch: u32,
+    pub corners: Vec<DVec3>,
+    pub emission: [f64; 3],
+    /// Fan triangles `(c0, c_k, c_k+1)` and their cumulative area fractions.
+    pub cumulative: Vec<f64>,
+}
+
+impl Emitter {
+    /// The emitting patches of `solved` (any channel of emission > 0).
+    pub fn all(solved: &Solved) -> Vec<Emitter> {
+        let mesh = &solved.mesh;
+        (0..mesh.patches.len())
+            .filter(|&i| solved.emission[i].iter().any(|&e| e > 0.0))
+            .map(|i| {
+                let p = &mesh.patches[i];
+                let corners: Vec<DVec3> = p
+                    .corners()
+                    .iter()
+                    .map(|&c| mesh.vertices[c as usize])
+                    .collect();
+                let areas: Vec<f64> = (1..corners.len() - 1)
+                    .map(|k| {
+                        0.5 * (corners[k] - corners[0])
+                            .cross(corners[k + 1] - corners[0])
+                            .length()
+                    })
+                    .collect();
+                let total: f64 = areas.iter().sum();
+                let mut acc = 0.0;
+                let cumulative = areas
+                    .iter()
+                    .map(|a| {
+                        acc += a;
+                        acc / total
+                    })
+                    .collect();
+                Emitter {
+                    patch: i as u32,
+                    corners,
+                    emission: solved.emission[i],
+                    cumulative,
+                }
+            })
+            .collect()
+    }
+
+    /// A uniform point of the patch.
+    fn sample(&self, rng: &mut Pcg32) -> DVec3 {
+        let pick = rng.next_f64();
+        let k = self
+            .cumulative
+            .iter()
+            .position(|&c| pick < c)
+            .unwrap_or(self.cumulative.len() - 1);
+        let u = DVec2::new(rng.next_f64(), rng.next_f64());
+        uniform_triangle(u, self.corners[0], self.corners[k + 1], self.corners[k + 2])
+    }
+}
+
+/// The final-gather radiance at surface point `sp` (seen from a primary ray), with its
+/// estimated variance and the rays it cast.
+pub(crate) fn gather(
+    solved: &Solved,
+    trace: &TraceMesh,
+    emitters: &[Emitter],
+    gather_rays: u32,
+    shadow_rays: u32,
+    sp: &SurfacePoint,
+    rng: &mut Pcg32,
+) -> Sample {
+    let mut out = Sample::default();
+    if !sp.front {
+        return out;
+    }
+    let i = sp.patch as usize;
+    let rho = solved.reflectance[i];
+    let e_i = solved.emission[i];
+    out.radiance = e_i.map(|e| e / PI);
+    if rho.iter().all(|&r| r <= 0.0) {
+        return out;
+    }
+    let n = solved.mesh.patches[i].normal;
+    let x = sp.point;
+
+    let mut h_direct = [0.0; 3];
+    let mut var_direct = [0.0; 3];
+    for em in emitters {
+        if em.patch == sp.patch {
+            continue;
+        }
+        let f = point_to_polygon(x, n, &em.corners);
+        if f <= 0.0 {
+            continue;
+        }
+        let (mut visible, mut valid) = (0u32, 0u32);
+        for _ in 0..shadow_rays {
+            let q = em.sample(rng);
+            // Points behind x's tangent plane carry no weight in F: they do not count.
+            if (q - x).dot(n) <= 0.0 {
+                continue;
+            }
+            valid += 1;
+            out.shadow_rays += 1;
+            if trace.visible(x, sp.patch, q, em.patch) {
+                visible += 1;
+            }
+        }
+        let p = if valid == 0 {
+            1.0
+        } else {
+            f64::from(visible) / f64::from(valid)
+        };
+        let noise = if valid > 1 {
+            p * (1.0 - p) / f64::from(valid - 1)
+        } else {
+            0.0
+        };
+        for c in 0..3 {
+            let k = em.emission[c] * f;
+            h_direct[c] += k * p;
+            var_direct[c] += k * k * noise;
+        }
+    }
+
+    let (t, b) = orthonormal_basis(n);
+    let mut sum = [0.0; 3];
+    let mut sum2 = [0.0; 3];
+    for _ in 0..gather_rays {
+        let local = cosine_hemisphere(DVec2::new(rng.next_f64(), rng.next_f64()));
+        let dir = (local.x * t + local.y * b + local.z * n).normalize();
+        let ray = Ray::new(trace.offset_origin(x, n, dir), dir);
+        out.gather_rays += 1;
+        let Some(hit) = trace.closest_hit_except(&ray, 0.0, f64::INFINITY, sp.patch) else {
+            continue;
+        };
+        let y = SurfacePoint::of_hit(solved, trace, &hit);
+        if !y.front {
+            continue;
+        }
+        let b_y = y.interpolate(&solved.vertex_radiosity);
+        let e_y = solved.emission[y.patch as usize];
+        for c in 0..3 {
+            let v = (b_y[c] - e_y[c]).max(0.0);
+            sum[c] += v;
+            sum2[c] += v * v;
+        }
+    }
+    let nr = f64::from(gather_rays.max(1));
+    for c in 0..3 {
+        let mean = sum[c] / nr;
+        let var_mean = if gather_rays > 1 {
+            ((sum2[c] - nr * mean * mean) / (nr - 1.0)).max(0.0) / nr
+        } else {
+            0.0
+        };
+        let k = rho[c] / PI;
+        out.radiance[c] += k * (h_direct[c] + mean);
+        out.variance[c] = k * k * (var_direct[c] + var_mean);
+    }
+    out
+}

@@ -1,0 +1,428 @@
+//! Images of a solved scene: a pinhole [`Camera`], one primary ray per sample, and a shading
+//! mode that turns the radiosity solution into radiance `L` (W/(m^2 sr)).
+//!
+//! Modes ([`RenderMode`]): `patches` (flat `B_i / pi`), `gouraud` (interpolated per-vertex
+//! radiosity, Gouraud 1971) — both in [`gouraud`] — and `gather` (default; final gathering,
+//! Reichert 1992, with exact direct light, in [`gather`]). A pixel is the mean of `spp`
+//! samples: the pixel centre for `spp = 1`, else jittered stratified points (an `m x m` grid
+//! with `m = ceil(sqrt(spp))`, strata visited in a fixed order, one uniform point in each).
+//! The image is rendered in 16 x 16 tiles in parallel; every pixel's random stream is
+//! `Pcg32::new(seed, pixel index)`, so images are the same bits for any thread count.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `mode` | shading | `gather` | see above |
+//! | `spp` | samples per pixel | 1 | anti-aliasing; noise of `gather` ~ spp^-1/2; time ~ spp |
+//! | `gather_rays` | `gather`: hemisphere rays per sample | 64 | indirect noise ~ N^-1/2 |
+//! | `shadow_rays` | `gather`: shadow rays per emitter patch and sample | 4 | penumbra noise |
+//! | `seed` | seed of every pixel's stream | 1 | — |
+//!
+//! The per-pixel standard error ([`Rendered::std_error`]) is the gather's own estimate (see
+//! [`gather`]), combined over samples as `sqrt(sum_s var_s) / spp`; it does not include the
+//! variation of the scene over the pixel footprint (aliasing). `patches` and `gouraud` have no
+//! sampling noise.
+
+pub mod camera;
+pub mod gather;
+pub mod gouraud;
+pub mod image;
+
+pub use camera::Camera;
+pub use gouraud::SurfacePoint;
+pub use image::{Image, PfmError};
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::pipeline::{Progress, Solved};
+use crate::sampling::Pcg32;
+use crate::scene::Scene;
+use crate::trace::{Ray, TraceMesh};
+use gather::Emitter;
+
+/// Side of the square tiles rendered in parallel, pixels.
+pub const TILE: u32 = 16;
+
+/// How visible points are shaded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RenderMode {
+    /// Flat patch radiosity.
+    Patches,
+    /// Per-vertex radiosity interpolated over each triangle.
+    Gouraud,
+    /// Final gathering with exact direct light.
+    #[default]
+    Gather,
+}
+
+impl RenderMode {
+    pub const ALL: [RenderMode; 3] = [RenderMode::Patches, RenderMode::Gouraud, RenderMode::Gather];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            RenderMode::Patches => "patches",
+            RenderMode::Gouraud => "gouraud",
+            RenderMode::Gather => "gather",
+        }
+    }
+}
+
+/// A name that is not a [`RenderMode`].
+#[derive(Debug, thiserror::Error)]
+#[error("unknown render mode `{name}` (expected patches, gouraud or gather)")]
+pub struct UnknownRenderMode {
+    pub name: String,
+}
+
+impl std::str::FromStr for RenderMode {
+    type Err = UnknownRenderMode;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        RenderMode::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s.trim()))
+            .ok_or_else(|| UnknownRenderMode {
+                name: s.to_string(),
+            })
+    }
+}
+
+/// Everything a render can be asked to do differently (see the module doc's table).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderOptions {
+    pub mode: RenderMode,
+    pub spp: u32,
+    pub gather_rays: u32,
+    pub shadow_rays: u32,
+    pub seed: u64,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            mode: RenderMode::Gather,
+            spp: 1,
+            gather_rays: 64,
+            shadow_rays: 4,
+            seed: 1,
+        }
+    }
+}
+
+/// Why a render could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("{what} must be at least 1")]
+    Zero { what: &'static str },
+    #[error("image size {width}x{height} must be within 1..={max} per side")]
+    Size { width: u32, height: u32, max: u32 },
+}
+
+/// One sample's radiance, its estimated variance, and the secondary rays it cast.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    pub radiance: [f64; 3],
+    pub variance: [f64; 3],
+    pub shadow_rays: u64,
+    pub gather_rays: u64,
+}
+
+/// What a render did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderStats {
+    pub options: RenderOptions,
+    pub width: u32,
+    pub height: u32,
+    pub primary_rays: u64,
+    pub shadow_rays: u64,
+    pub gather_rays: u64,
+    pub seconds: f64,
+    /// Root mean square over pixels of the luminance standard error (the luminance of the
+    /// channel errors, an upper bound), W/(m^2 sr).
+    pub rms_std_error: f64,
+    /// Mean pixel luminance, W/(m^2 sr).
+    pub mean_luminance: f64,
+}
+
+impl RenderStats {
+    /// `rms_std_error / mean_luminance` (0 for a black image).
+    pub fn relative_std_error(&self) -> f64 {
+        if self.mean_luminance > 0.0 {
+            self.rms_std_error / self.mean_luminance
+        } else {
+            0.0
+        }
+    }
+
+    /// Rays of all kinds per second.
+    pub fn rays_per_second(&self) -> f64 {
+        (self.primary_rays + self.shadow_rays + self.gather_rays) as f64 / self.seconds.max(1e-9)
+    }
+
+    /// One line for the terminal.
+    pub fn summary_line(&self) -> String {
+        let o = &self.options;
+        let knobs = match o.mode {
+            RenderMode::Gather => format!(
+                ", {} gather rays, {} shadow rays/emitter patch",
+                o.gather_rays, o.shadow_rays
+            ),
+            _ => String::new(),
+        };
+        format!(
+            "render {}: {}x{}, {} spp{knobs}; {:.3} s, {:.3e} rays/s ({} primary, {} shadow, {} gather); \
+             per-pixel noise: rms std error {:.3e} W/(m^2 sr) = {:.2}% of the mean luminance {:.3e}",
+            o.mode.name(),
+            self.width,
+            self.height,
+            o.spp,
+            self.seconds,
+            self.rays_per_second(),
+            self.primary_rays,
+            self.shadow_rays,
+            self.gather_rays,
+            self.rms_std_error,
+            100.0 * self.relative_std_error(),
+            self.mean_luminance
+        )
+    }
+}
+
+/// A rendered image, the standard error of each pixel (same units), and the statistics.
+#[derive(Clone, Debug)]
+pub struct Rendered {
+    pub image: Image,
+    pub std_error: Image,
+    pub stats: RenderStats,
+}
+
+/// The camera for `scene`: the scene's own, else [`Camera::auto`] over the mesh bounds; the
+/// image size from `width`/`height` when given (a lone one keeps the camera's aspect ratio).
+pub fn camera_for(
+    scene: &Scene,
+    solved: &Solved,
+    width: Option<u32>,
+    height: Option<u32>,
+) -> Camera {
+    let base = match &scene.camera {
+        Some(spec) => Camera::from_spec(spec),
+        None => {
+            let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+            for v in &solved.mesh.vertices {
+                lo = lo.min(*v);
+                hi = hi.max(*v);
+            }
+            if !(lo.is_finite() && hi.is_finite()) {
+                (lo, hi) = (DVec3::ZERO, DVec3::ONE);
+            }
+            Camera::auto(lo, hi, 512, 512)
+        }
+    };
+    let aspect = f64::from(base.width) / f64::from(base.height);
+    let (w, h) = match (width, height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, ((f64::from(w) / aspect).round() as u32).max(1)),
+        (None, Some(h)) => (((f64::from(h) * aspect).round() as u32).max(1), h),
+        (None, None) => (base.width, base.height),
+    };
+    base.with_size(w, h)
+}
+
+/// Shades a solved mesh.
+pub struct Renderer<'a> {
+    solved: &'a Solved,
+    trace: TraceMesh,
+    emitters: Vec<Emitter>,
+    options: RenderOptions,
+}
+
+impl<'a> Renderer<'a> {
+    /// A renderer over `solved` (builds its own BVH).
+    ///
+    /// # Errors
+    /// [`RenderError::Zero`] when `spp`, `gather_rays` or `shadow_rays` is 0.
+    pub fn new(solved: &'a Solved, options: RenderOptions) -> Result<Renderer<'a>, RenderError> {
+        for (v, what) in [
+            (options.spp, "spp"),
+            (options.gather_rays, "gather rays"),
+            (options.shadow_rays, "shadow rays"),
+        ] {
+            if v == 0 {
+                return Err(RenderError::Zero { what });
+            }
+        }
+        Ok(Renderer {
+            solved,
+            trace: TraceMesh::new(&solved.mesh),
+            emitters: Emitter::all(solved),
+            options,
+        })
+    }
+
+    /// The BVH the renderer traces.
+    pub fn trace(&self) -> &TraceMesh {
+        &self.trace
+    }
+
+    /// The radiance arriving along `ray` (from its first hit; 0 when it leaves the scene).
+    pub fn radiance(&self, ray: &Ray, rng: &mut Pcg32) -> Sample {
+        let Some(hit) = self.trace.closest_hit(ray, 0.0, f64::INFINITY) else {
+            return Sample::default();
+        };
+        let sp = SurfacePoint::of_hit(self.solved, &self.trace, &hit);
+        match self.options.mode {
+            RenderMode::Patches => Sample {
+                radiance: gouraud::flat_radiance(self.solved, &sp),
+                ..Sample::default()
+            },
+            RenderMode::Gouraud => Sample {
+                radiance: gouraud::gouraud_radiance(self.solved, &sp),
+                ..Sample::default()
+            },
+            RenderMode::Gather => gather::gather(
+                self.solved,
+                &self.trace,
+                &self.emitters,
+                self.options.gather_rays,
+                self.options.shadow_rays,
+                &sp,
+                rng,
+            ),
+        }
+    }
+
+    /// One pixel: the mean of `spp` samples, its standard error, and the rays cast.
+    fn pixel(&self, camera: &Camera, x: u32, y: u32) -> ([f64; 3], [f64; 3], [u64; 3]) {
+        let spp = self.options.spp;
+        let index = u64::from(y) * u64::from(camera.width) + u64::from(x);
+        let mut rng = Pcg32::new(self.options.seed, index);
+        let m = (f64::from(spp).sqrt().ceil() as u32).max(1);
+        let mut sum = [0.0; 3];
+        let mut var = [0.0; 3];
+        let mut rays = [0u64; 3];
+        for s in 0..spp {
+            let (dx, dy) = if spp == 1 {
+                (0.5, 0.5)
+            } else {
+                let (sx, sy) = (s % m, (s / m) % m);
+                (
+                    (f64::from(sx) + rng.next_f64()) / f64::from(m),
+                    (f64::from(sy) + rng.next_f64()) / f64::from(m),
+                )
+            };
+            let ray = camera.ray(f64::from(x) + dx, f64::from(y) + dy);
+            let sample = self.radiance(&ray, &mut rng);
+            for c in 0..3 {
+                sum[c] += sample.radiance[c];
+                var[c] += sample.variance[c];
+            }
+            rays[0] += 1;
+            rays[1] += sample.shadow_rays;
+            rays[2] += sample.gather_rays;
+        }
+        let n = f64::from(spp);
+        (sum.map(|s| s / n), var.map(|v| v.sqrt() / n), rays)
+    }
+
+    /// Renders the image `camera` sees, tiles in parallel, reporting finished tiles.
+    ///
+    /// # Errors
+    /// [`RenderError::Size`] for an empty or oversized image.
+    pub fn render(
+        &self,
+        camera: &Camera,
+        progress: &dyn Progress,
+    ) -> Result<Rendered, RenderError> {
+        let (w, h) = (camera.width, camera.height);
+        let max = crate::scene::MAX_IMAGE_SIDE;
+        if w == 0 || h == 0 || w > max || h > max {
+            return Err(RenderError::Size {
+                width: w,
+                height: h,
+                max,
+            });
+        }
+        let t = Instant::now();
+        let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
+        let tiles = tiles_x * tiles_y;
+        progress.begin("rendering tiles", u64::from(tiles));
+        let done = AtomicU64::new(0);
+        type Tile = (u32, u32, Vec<([f64; 3], [f64; 3])>, [u64; 3]);
+        let results: Vec<Tile> = (0..tiles)
+            .into_par_iter()
+            .map(|k| {
+                let (x0, y0) = ((k % tiles_x) * TILE, (k / tiles_x) * TILE);
+                let mut px = Vec::with_capacity((TILE * TILE) as usize);
+                let mut rays = [0u64; 3];
+                for y in y0..(y0 + TILE).min(h) {
+                    for x in x0..(x0 + TILE).min(w) {
+                        let (l, se, r) = self.pixel(camera, x, y);
+                        px.push((l, se));
+                        for i in 0..3 {
+                            rays[i] += r[i];
+                        }
+                    }
+                }
+                progress.update(done.fetch_add(1, Ordering::Relaxed) + 1);
+                (x0, y0, px, rays)
+            })
+            .collect();
+        progress.end();
+        let mut image = vec![[0.0; 3]; w as usize * h as usize];
+        let mut std_error = image.clone();
+        let mut rays = [0u64; 3];
+        for (x0, y0, px, r) in results {
+            let tw = (x0 + TILE).min(w) - x0;
+            for (k, (l, se)) in px.into_iter().enumerate() {
+                let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
+                let at = y as usize * w as usize + x as usize;
+                image[at] = l;
+                std_error[at] = se;
+            }
+            for i in 0..3 {
+                rays[i] += r[i];
+            }
+        }
+        let lum = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+        let count = image.len() as f64;
+        let mean_luminance = image.iter().map(lum).sum::<f64>() / count;
+        // The channels share their rays, so the luminance error is bounded by the luminance
+        // of the channel errors (perfect correlation).
+        let rms_std_error = (std_error.iter().map(|s| lum(s).powi(2)).sum::<f64>() / count).sqrt();
+        let stats = RenderStats {
+            options: self.options,
+            width: w,
+            height: h,
+            primary_rays: rays[0],
+            shadow_rays: rays[1],
+            gather_rays: rays[2],
+            seconds: t.elapsed().as_secs_f64(),
+            rms_std_error,
+            mean_luminance,
+        };
+        Ok(Rendered {
+            image: Image::from_pixels(w, h, image).expect("one value per pixel"),
+            std_error: Image::from_pixels(w, h, std_error).expect("one value per pixel"),
+            stats,
+        })
+    }
+}
+
+/// Renders `solved` as `scene`'s camera (resized to `width`/`height` when given) sees it.
+///
+/// # Errors
+/// [`RenderError`] for zero counts or a bad image size.
+pub fn render(
+    scene: &Scene,
+    solved: &Solved,
+    options: &RenderOptions,
+    width: Option<u32>,
+    height: Option<u32>,
+    progress: &dyn Progress,
+) -> Result<Rendered, RenderError> {
+    let camera = camera_for(scene, solved, width, height);
+    Renderer::new(solved, *options)?.render(&camera, progress)
+}
