@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand};
 use radiosity::export::{self, ExportFormat};
 use radiosity::form_factor::{FormFactorKind, FormFactorParams};
 use radiosity::pipeline::{self, Progress, SolveOptions};
+use radiosity::render::{self, RenderMode, RenderOptions};
 use radiosity::scene::{self, Scene};
 use radiosity::solvers::{SolverKind, SolverOptions};
 
@@ -34,6 +35,8 @@ enum Command {
     Viewfactors(ViewfactorArgs),
     /// Print benchmark tables: ray throughput, form-factor rows per second, solver speed against error.
     Bench(BenchArgs),
+    /// Solve a scene and render it to NAME.png and NAME.pfm (takes every option of solve too).
+    Render(RenderArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -160,11 +163,89 @@ struct BenchArgs {
     quick: bool,
 }
 
+#[derive(Args, Debug, Clone)]
+struct RenderArgs {
+    #[command(flatten)]
+    solve: SolveArgs,
+    #[command(flatten)]
+    image: ImageArgs,
+}
+
+/// Image options of `render` (see radiosity::render's module doc).
+#[derive(Args, Debug, Clone)]
+struct ImageArgs {
+    /// Render mode: patches (flat), gouraud (interpolated) or gather (final gathering).
+    #[arg(long, default_value = "gather")]
+    mode: RenderMode,
+    /// Image width in pixels (default: the scene camera's; alone, keeps its aspect ratio).
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height in pixels (default: the scene camera's; alone, keeps its aspect ratio).
+    #[arg(long)]
+    height: Option<u32>,
+    /// Samples per pixel (1: the pixel centre; more: jittered strata).
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
+    /// gather: cosine-weighted hemisphere rays per sample (indirect noise ~ N^-1/2).
+    #[arg(long, default_value_t = 64)]
+    gather_rays: u32,
+    /// gather: shadow rays per emitter patch and sample.
+    #[arg(long, default_value_t = 4)]
+    shadow_rays: u32,
+    /// Exposure k (display value = k * radiance); default: automatic, the 95th percentile of
+    /// pixel luminance maps to 0.9.
+    #[arg(long)]
+    exposure: Option<f64>,
+}
+
+impl ImageArgs {
+    /// What `solve` writes by default: a Gouraud image at the scene camera's size.
+    fn solve_default() -> ImageArgs {
+        ImageArgs {
+            mode: RenderMode::Gouraud,
+            width: None,
+            height: None,
+            spp: 1,
+            gather_rays: 64,
+            shadow_rays: 4,
+            exposure: None,
+        }
+    }
+
+    fn options(&self, seed: u64) -> Result<RenderOptions> {
+        if let Some(k) = self.exposure {
+            if !(k.is_finite() && k > 0.0) {
+                bail!("--exposure must be a positive number, got {k}");
+            }
+        }
+        let options = RenderOptions {
+            mode: self.mode,
+            spp: self.spp,
+            gather_rays: self.gather_rays,
+            shadow_rays: self.shadow_rays,
+            seed,
+        };
+        options.check()?;
+        for (v, what) in [(self.width, "--width"), (self.height, "--height")] {
+            if let Some(v) = v {
+                if v == 0 || v > radiosity::scene::MAX_IMAGE_SIDE {
+                    bail!(
+                        "{what} must be within 1..={}, got {v}",
+                        radiosity::scene::MAX_IMAGE_SIDE
+                    );
+                }
+            }
+        }
+        Ok(options)
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run_solve(&cli.solve),
-        Some(Command::Solve(args)) => run_solve(&args),
+        None => run_solve(&cli.solve, &ImageArgs::solve_default()),
+        Some(Command::Solve(args)) => run_solve(&args, &ImageArgs::solve_default()),
+        Some(Command::Render(args)) => run_solve(&args.solve, &args.image),
         Some(Command::Viewfactors(args)) => run_viewfactors(&args),
         Some(Command::Bench(args)) => radiosity::bench::run(args.quick),
     };
@@ -220,7 +301,8 @@ fn load_scene(path: Option<&Path>) -> Result<Scene> {
     }
 }
 
-fn run_solve(args: &SolveArgs) -> Result<()> {
+fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
+    let render_options = image.options(args.ff.seed)?;
     let t_all = Instant::now();
     let t = Instant::now();
     let scene = load_scene(args.scene.as_deref())?;
@@ -261,7 +343,7 @@ fn run_solve(args: &SolveArgs) -> Result<()> {
         .with_context(|| format!("creating output directory {}", args.out.display()))?;
     let t = Instant::now();
     let stem = sanitize(&scene.name);
-    let written = export::write_solution(
+    let mut written = export::write_solution(
         &args.out,
         &stem,
         &scene,
@@ -277,9 +359,55 @@ fn run_solve(args: &SolveArgs) -> Result<()> {
     let report_path = args.out.join(format!("{stem}.report.json"));
     export::write_report(&report_path, &scene, &solved, &timings)
         .with_context(|| format!("writing {}", report_path.display()))?;
+    let render_line = run_render(
+        &args.out,
+        &stem,
+        &scene,
+        &solved,
+        image,
+        &render_options,
+        &bars,
+        &mut written,
+    )?;
 
     print_summary(&scene, &solved, &timings, &written, &report_path);
+    println!("{render_line}");
     Ok(())
+}
+
+/// Renders `solved` into `out/stem.png` and `out/stem.pfm`; returns the stats line.
+#[allow(clippy::too_many_arguments)]
+fn run_render(
+    out: &Path,
+    stem: &str,
+    scene: &Scene,
+    solved: &pipeline::Solved,
+    image: &ImageArgs,
+    options: &RenderOptions,
+    progress: &dyn Progress,
+    written: &mut Vec<PathBuf>,
+) -> Result<String> {
+    let rendered = render::render(scene, solved, options, image.width, image.height, progress)
+        .with_context(|| format!("rendering scene '{}'", scene.name))?;
+    let exposure = image
+        .exposure
+        .unwrap_or_else(|| rendered.image.auto_exposure());
+    let png = out.join(format!("{stem}.png"));
+    rendered
+        .image
+        .write_png(&png, exposure)
+        .with_context(|| format!("writing {}", png.display()))?;
+    let pfm = out.join(format!("{stem}.pfm"));
+    rendered
+        .image
+        .write_pfm(&pfm)
+        .with_context(|| format!("writing {}", pfm.display()))?;
+    written.push(png);
+    written.push(pfm);
+    Ok(format!(
+        "{}; exposure {exposure:.4e}",
+        rendered.stats.summary_line()
+    ))
 }
 
 fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {
