@@ -23,3 +23,5 @@ mod solvers;
 mod export;
 // The command line: outputs, exit codes, no partial files.
 mod cli;
+// Rendering: final gather against the closed form, Gouraud against gather, every mode, files.
+mod render;

@@ -112,6 +112,25 @@ impl Default for RenderOptions {
     }
 }
 
+impl RenderOptions {
+    /// Checks the counts.
+    ///
+    /// # Errors
+    /// [`RenderError::Zero`] when `spp`, `gather_rays` or `shadow_rays` is 0.
+    pub fn check(&self) -> Result<(), RenderError> {
+        for (v, what) in [
+            (self.spp, "spp"),
+            (self.gather_rays, "gather rays"),
+            (self.shadow_rays, "shadow rays"),
+        ] {
+            if v == 0 {
+                return Err(RenderError::Zero { what });
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Why a render could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
@@ -245,15 +264,7 @@ impl<'a> Renderer<'a> {
     /// # Errors
     /// [`RenderError::Zero`] when `spp`, `gather_rays` or `shadow_rays` is 0.
     pub fn new(solved: &'a Solved, options: RenderOptions) -> Result<Renderer<'a>, RenderError> {
-        for (v, what) in [
-            (options.spp, "spp"),
-            (options.gather_rays, "gather rays"),
-            (options.shadow_rays, "shadow rays"),
-        ] {
-            if v == 0 {
-                return Err(RenderError::Zero { what });
-            }
-        }
+        options.check()?;
         Ok(Renderer {
             solved,
             trace: TraceMesh::new(&solved.mesh),

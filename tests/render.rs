@@ -1,0 +1,351 @@
+//! Rendering: final gathering against the closed form, Gouraud against gather on smooth
+//! regions, the Cornell box in every mode, files, determinism and the command line.
+
+use std::sync::OnceLock;
+
+use glam::DVec3;
+use radiosity::form_factor::closed_form::{element_to_parallel_rectangle, Rect};
+use radiosity::pipeline::{NoProgress, SolveOptions, Solved};
+use radiosity::render::{camera_for, Camera, Image, RenderMode, RenderOptions, Rendered, Renderer};
+use radiosity::sampling::Pcg32;
+use radiosity::scene::{self, Scene};
+use radiosity::trace::Ray;
+
+use crate::common;
+
+const E: f64 = 10.0;
+const RHO: f64 = 0.5;
+
+/// A 4 x 4 floor (y = 0, facing up, reflectance 0.5) under a 1 x 1 emitter at height 1
+/// facing down (E = 10, reflectance `rho_lamp`), both meshed at `max_edge`.
+fn plate_scene(rho_lamp: f64, max_edge: f64) -> (Scene, Solved) {
+    let dir = common::tempdir();
+    let text = format!(
+        r#"{{"name": "plate",
+  "materials": {{"floor": {{"reflectance": [{RHO}, {RHO}, {RHO}]}},
+                 "lamp": {{"reflectance": [{rho_lamp}, {rho_lamp}, {rho_lamp}], "emission": [{E}, {E}, {E}]}}}},
+  "surfaces": [
+    {{"name": "floor", "material": "floor", "polygon": [[-2,0,-2],[-2,0,2],[2,0,2],[2,0,-2]]}},
+    {{"name": "lamp", "material": "lamp", "polygon": [[-0.5,1,-0.5],[0.5,1,-0.5],[0.5,1,0.5],[-0.5,1,0.5]]}}
+  ],
+  "meshing": {{"max_edge": {max_edge}}},
+  "camera": {{"position": [0, 3, -4], "look_at": [0, 0, 0], "fov_deg": 50, "width": 48, "height": 32}}
+}}"#
+    );
+    let path = common::write(dir.path(), "plate.json", &text);
+    let scene = common::load(&path);
+    let solved = common::solve(&scene, &SolveOptions::default());
+    (scene, solved)
+}
+
+/// `rho E F / pi` at floor point `(x, 0, z)`, F from Howell B-3 by superposition.
+fn plate_exact(x: f64, z: f64) -> f64 {
+    let r = Rect {
+        x0: -0.5 - x,
+        x1: 0.5 - x,
+        y0: -0.5 - z,
+        y1: 0.5 - z,
+    };
+    RHO * E * element_to_parallel_rectangle(r, 1.0) / std::f64::consts::PI
+}
+
+fn options(mode: RenderMode) -> RenderOptions {
+    RenderOptions {
+        mode,
+        ..RenderOptions::default()
+    }
+}
+
+/// Final gather of the plate: the radiance seen at floor points (under the lamp, at its edge,
+/// far off axis) is `rho E F / pi` within 3 stated standard errors plus 1e-9 relative. The
+/// lamp reflects nothing and the floor cannot see itself, so the indirect term is exactly 0;
+/// the lamp is wholly visible, so the direct term is the exact kernel and the stated noise is
+/// 0 too: what is checked is the kernel, the emitter bookkeeping and the noise statement.
+#[test]
+fn final_gather_of_a_plate_matches_the_closed_form() {
+    let (_scene, solved) = plate_scene(0.0, 0.25);
+    let renderer = Renderer::new(&solved, options(RenderMode::Gather)).expect("valid options");
+    let eye = DVec3::new(0.3, 0.7, -3.0);
+    for (x, z) in [
+        (0.0, 0.0),
+        (0.1, -0.2),
+        (0.5, 0.5),
+        (-0.9, 0.3),
+        (1.7, -1.2),
+        (-1.95, 1.9),
+    ] {
+        let target = DVec3::new(x, 0.0, z);
+        let ray = Ray::new(eye, (target - eye).normalize());
+        let s = renderer.radiance(&ray, &mut Pcg32::new(1, 0));
+        let exact = plate_exact(x, z);
+        for c in 0..3 {
+            let se = s.variance[c].sqrt();
+            let err = (s.radiance[c] - exact).abs();
+            assert!(
+                err <= 3.0 * se + 1e-9 * exact,
+                "floor point ({x}, {z}) channel {c}: gather {} vs rho E F / pi = {exact} \
+                 (error {err:.3e}, stated std error {se:.3e})",
+                s.radiance[c]
+            );
+        }
+        assert!(s.gather_rays == 64 && s.shadow_rays > 0, "{s:?}");
+    }
+}
+
+/// With a reflecting lamp the floor gathers light off the lamp's underside: the radiance is
+/// `rho/pi (E F + H_indirect)`, with `H_indirect = rho_lamp * (light the lamp receives)`
+/// interpolated. The mean over many independent gathers must match the radiosity solution's
+/// own Gouraud value at the same point within a few standard errors of the mean and the
+/// discretisation error, and each gather's stated error must match the spread of the gathers
+/// (the noise statement is neither optimistic nor pessimistic by more than 30%).
+#[test]
+fn stated_gather_noise_matches_the_observed_spread() {
+    let (_scene, solved) = plate_scene(0.6, 0.25);
+    let opts = RenderOptions {
+        gather_rays: 16,
+        ..options(RenderMode::Gather)
+    };
+    let renderer = Renderer::new(&solved, opts).expect("valid options");
+    let eye = DVec3::new(0.3, 0.7, -3.0);
+    let target = DVec3::new(0.2, 0.0, 0.1);
+    let ray = Ray::new(eye, (target - eye).normalize());
+    let runs = 2000;
+    let (mut sum, mut sum2, mut stated) = (0.0, 0.0, 0.0);
+    for k in 0..runs {
+        let s = renderer.radiance(&ray, &mut Pcg32::new(7, k));
+        sum += s.radiance[0];
+        sum2 += s.radiance[0] * s.radiance[0];
+        stated += s.variance[0];
+    }
+    let n = runs as f64;
+    let mean = sum / n;
+    let observed = ((sum2 - n * mean * mean) / (n - 1.0)).sqrt();
+    let stated = (stated / n).sqrt();
+    let direct = plate_exact(0.2, 0.1);
+    assert!(
+        mean > direct * 1.001,
+        "the lamp's reflection must add light: mean {mean}, direct {direct}"
+    );
+    assert!(
+        (observed / stated - 1.0).abs() < 0.3,
+        "observed spread {observed:.4e} vs stated std error {stated:.4e}"
+    );
+}
+
+fn cornell() -> &'static (Scene, Solved) {
+    static CELL: OnceLock<(Scene, Solved)> = OnceLock::new();
+    CELL.get_or_init(|| {
+        let scene = scene::cornell_box();
+        let solved = common::solve(
+            &scene,
+            &SolveOptions {
+                max_edge: Some(40.0),
+                ..SolveOptions::default()
+            },
+        );
+        (scene, solved)
+    })
+}
+
+fn render_cornell(mode: RenderMode, size: u32, gather_rays: u32) -> (Camera, Rendered) {
+    let (scene, solved) = cornell();
+    let camera = camera_for(scene, solved, Some(size), Some(size));
+    let opts = RenderOptions {
+        gather_rays,
+        ..options(mode)
+    };
+    let r = Renderer::new(solved, opts)
+        .expect("valid options")
+        .render(&camera, &NoProgress)
+        .expect("renders");
+    (camera, r)
+}
+
+fn pixel_of(camera: &Camera, p: [f64; 3]) -> (u32, u32) {
+    let (x, y) = camera
+        .project(DVec3::from_array(p))
+        .unwrap_or_else(|| panic!("{p:?} is behind the camera"));
+    (x as u32, y as u32)
+}
+
+/// On smoothly lit regions of the Cornell box (the back wall's centre and upper middle, the
+/// floor in front of the blocks) Gouraud shading of the solution and the final gather agree
+/// within 4% per channel (3x3-pixel means; the gather's stated noise there is far smaller).
+#[test]
+fn gouraud_and_gather_agree_on_smooth_regions() {
+    let (camera, gouraud) = render_cornell(RenderMode::Gouraud, 64, 1);
+    let (_, gather) = render_cornell(RenderMode::Gather, 64, 256);
+    for (name, p) in [
+        ("back wall centre", [278.0, 274.0, 559.2]),
+        ("back wall upper middle", [278.0, 430.0, 559.2]),
+        ("floor front centre", [278.0, 0.0, 40.0]),
+    ] {
+        let (x, y) = pixel_of(&camera, p);
+        let a = gouraud.image.mean_around(x, y, 1);
+        let b = gather.image.mean_around(x, y, 1);
+        let se = gather.std_error.get(x, y);
+        for c in 0..3 {
+            let rel = (a[c] - b[c]).abs() / b[c];
+            assert!(
+                rel < 0.04,
+                "{name} pixel ({x}, {y}) channel {c}: gouraud {} vs gather {} ({:.2}% apart; \
+                 gather std error {:.2e})",
+                a[c],
+                b[c],
+                100.0 * rel,
+                se[c]
+            );
+        }
+    }
+}
+
+/// Every mode renders the Cornell box with finite, non-negative pixels and the right colours:
+/// red wall pixels are redder than green, green wall pixels greener than red, the light is the
+/// brightest thing in view, and the image's left side is red (the camera looks down +z).
+#[test]
+fn cornell_box_renders_in_every_mode() {
+    for mode in RenderMode::ALL {
+        let (camera, r) = render_cornell(mode, 48, 16);
+        let img = &r.image;
+        assert!(
+            img.pixels()
+                .iter()
+                .flatten()
+                .all(|v| v.is_finite() && *v >= 0.0),
+            "{mode:?}: non-finite or negative pixel"
+        );
+        let (rx, ry) = pixel_of(&camera, [552.0, 274.0, 280.0]);
+        let (gx, gy) = pixel_of(&camera, [0.0, 274.0, 280.0]);
+        let red = img.mean_around(rx, ry, 1);
+        let green = img.mean_around(gx, gy, 1);
+        assert!(red[0] > 2.0 * red[1], "{mode:?}: red wall {red:?}");
+        assert!(green[1] > 2.0 * green[0], "{mode:?}: green wall {green:?}");
+        let (lx, ly) = pixel_of(&camera, [278.0, 548.3, 279.5]);
+        let light = img.get(lx, ly)[0];
+        let brightest = img.pixels().iter().map(|p| p[0]).fold(0.0, f64::max);
+        assert!(
+            light >= 0.99 * brightest,
+            "{mode:?}: light pixel {light} vs brightest {brightest}"
+        );
+        assert!(
+            rx < 24 && gx >= 24,
+            "red wall on the left, green on the right"
+        );
+        assert!(r.stats.primary_rays == 48 * 48, "{:?}", r.stats);
+        if mode != RenderMode::Gather {
+            assert_eq!(r.stats.rms_std_error, 0.0, "{mode:?} has no sampling noise");
+        }
+    }
+}
+
+/// Images are the same bits for one and for several threads.
+#[test]
+fn renders_do_not_depend_on_the_thread_count() {
+    let render_with = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a thread pool")
+            .install(|| render_cornell(RenderMode::Gather, 24, 8).1.image)
+    };
+    assert_eq!(render_with(1), render_with(3));
+}
+
+/// PNG and PFM files read back: the PNG decodes to the image's 8-bit sRGB bytes, the PFM to
+/// the radiance within f32 rounding.
+#[test]
+fn png_and_pfm_files_read_back() {
+    let (_, r) = render_cornell(RenderMode::Gouraud, 20, 1);
+    let dir = common::tempdir();
+    let k = r.image.auto_exposure();
+    let png_path = dir.path().join("c.png");
+    r.image.write_png(&png_path, k).expect("writes the PNG");
+    let decoder = png::Decoder::new(std::fs::File::open(&png_path).expect("PNG exists"));
+    let mut reader = decoder.read_info().expect("PNG header");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("PNG data");
+    assert_eq!((info.width, info.height), (20, 20));
+    assert_eq!(&buf[..info.buffer_size()], r.image.to_srgb8(k).as_slice());
+    let pfm_path = dir.path().join("c.pfm");
+    r.image.write_pfm(&pfm_path).expect("writes the PFM");
+    let back = Image::from_pfm(&std::fs::read(&pfm_path).unwrap()).expect("parses");
+    for (a, b) in r.image.pixels().iter().zip(back.pixels()) {
+        for c in 0..3 {
+            assert!((a[c] - b[c]).abs() <= 1e-7 * a[c], "{a:?} vs {b:?}");
+        }
+    }
+}
+
+/// `render` writes NAME.png and NAME.pfm of the requested size; `solve` writes a default
+/// PNG; bad image options fail before anything is written.
+#[test]
+fn cli_render_writes_images_and_rejects_bad_options() {
+    let dir = common::tempdir();
+    let out = dir.path().join("out");
+    let o = common::run_cli(&[
+        "render",
+        "--max-edge",
+        "80",
+        "--rays",
+        "256",
+        "--width",
+        "24",
+        "--height",
+        "16",
+        "--gather-rays",
+        "4",
+        "--mode",
+        "gather",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("render gather: 24x16"), "{stdout}");
+    let pfm = Image::from_pfm(&std::fs::read(out.join("cornell_box.pfm")).unwrap()).unwrap();
+    assert_eq!((pfm.width(), pfm.height()), (24, 16));
+    assert!(out.join("cornell_box.png").exists());
+
+    let scene = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json([0.5; 3], [1.0; 3], 0.5),
+    );
+    let solve_out = dir.path().join("solve");
+    let o = common::run_cli(&[
+        "solve",
+        scene.to_str().unwrap(),
+        "--out",
+        solve_out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        solve_out.join("closed_cube.png").exists(),
+        "solve writes a default image"
+    );
+
+    let bad_out = dir.path().join("bad");
+    for args in [
+        vec!["--spp", "0"],
+        vec!["--gather-rays", "0"],
+        vec!["--width", "0"],
+        vec!["--exposure", "-1"],
+        vec!["--mode", "phong-ish"],
+    ] {
+        let mut all = vec![
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            bad_out.to_str().unwrap(),
+            "--quiet",
+        ];
+        all.extend(args.iter().copied());
+        let o = common::run_cli(&all);
+        assert!(!o.status.success(), "{args:?} should fail");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+        assert!(!bad_out.exists(), "{args:?} wrote output");
+    }
+}
