@@ -106,6 +106,8 @@ pub struct FormFactorSummary {
     pub row_sum_min: Option<f64>,
     pub row_sum_mean: Option<f64>,
     pub row_sum_max: Option<f64>,
+    /// Monte Carlo: whether entries toward emitters came from the exact kernel.
+    pub exact_emitters: bool,
     /// "dense" or "on-demand".
     pub storage: &'static str,
     /// Bytes held by the stored matrix (0 for rows on demand).
@@ -558,6 +560,8 @@ fn summarize(
         row_sum_min: row_sums.map(|s| s.iter().copied().fold(f64::INFINITY, f64::min)),
         row_sum_mean: row_sums.map(|s| s.iter().sum::<f64>() / n),
         row_sum_max: row_sums.map(|s| s.iter().copied().fold(0.0, f64::max)),
+        exact_emitters: options.form_factor.kind == FormFactorKind::MonteCarlo
+            && options.form_factor.exact_emitters,
         storage: if dense.is_some() {
             "dense"
         } else {

@@ -13,10 +13,20 @@ const RHO: [f64; 3] = [0.9, 0.5, 0.0];
 const E: [f64; 3] = [1.0, 2.0, 3.0];
 
 fn check_uniform(solved: &radiosity::pipeline::Solved, what: &str) {
-    assert_eq!(
-        solved.form_factors.row_sum_min,
-        Some(1.0),
-        "{what}: a ray escaped the closed cube"
+    // Every wall emits, so with exact emitter entries every entry comes from the exact kernel
+    // (closure to its 1e-9 tolerance); rays alone give closure exactly.
+    let closure = if solved.form_factors.exact_emitters {
+        1e-7
+    } else {
+        0.0
+    };
+    let (low, high) = (
+        solved.form_factors.row_sum_min.unwrap(),
+        solved.form_factors.row_sum_max.unwrap(),
+    );
+    assert!(
+        (low - 1.0).abs() <= closure && (high - 1.0).abs() <= closure,
+        "{what}: row sums {low}..{high} (a ray escaped the closed cube?)"
     );
     for (i, b) in solved.radiosity.iter().enumerate() {
         for c in 0..3 {
@@ -72,6 +82,27 @@ fn json_cube_is_uniform_for_every_solver() {
 }
 
 #[test]
+fn pure_ray_casting_closes_rows_exactly() {
+    let dir = common::tempdir();
+    let path = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json(RHO, E, 0.25),
+    );
+    let scene = common::load(&path);
+    let mut opts = options(SolverKind::GaussSeidel);
+    opts.form_factor.exact_emitters = false;
+    let solved = common::solve(&scene, &opts);
+    assert_eq!(
+        solved.form_factors.row_sum_min,
+        Some(1.0),
+        "a ray escaped the watertight cube"
+    );
+    assert_eq!(solved.form_factors.row_sum_max, Some(1.0));
+    check_uniform(&solved, "JSON cube, pure rays");
+}
+
+#[test]
 fn obj_cube_is_uniform() {
     let dir = common::tempdir();
     let (obj, mtl) = common::closed_cube_obj(RHO, E);
@@ -104,6 +135,8 @@ fn json_cube_shooting_conserves_power() {
     let scene = common::load(&path);
     let mut opts = options(SolverKind::Shooting);
     opts.form_factor.rays_per_patch = 4096;
+    // Thousands of shots over 96 rows: keep every row once computed.
+    opts.solver_options.cache_bytes = 1 << 20;
     let solved = common::solve(&scene, &opts);
     let area: f64 = solved.mesh.total_area();
     for c in 0..3 {

@@ -89,6 +89,9 @@ pub fn srgb_encode(linear: f64) -> f64 {
     };
     if x <= 0.003_130_8 {
         12.92 * x
+    } else if x >= 1.0 {
+        // 1.055 - 0.055 rounds to 1 - 2^-53; white must encode to exactly 1.
+        1.0
     } else {
         1.055 * x.powf(1.0 / 2.4) - 0.055
     }
@@ -166,12 +169,13 @@ mod tests {
         let values: Vec<[f64; 3]> = (1..=100).map(|i| [f64::from(i); 3]).collect();
         let k = auto_exposure(&values, &[1.0; 100]);
         assert!((k - 0.9 / 95.0).abs() < 1e-15, "k = {k}");
-        // Weight concentrated on the dim half moves the percentile down to 50.
+        // Weight concentrated on the dim half moves the percentile down: 95% of the total
+        // weight 5000.5 is reached at the 48th value (48 * 100 = 4800 >= 4750.475).
         let weights: Vec<f64> = (1..=100)
             .map(|i| if i <= 50 { 100.0 } else { 0.01 })
             .collect();
         let k = auto_exposure(&values, &weights);
-        assert!((k - 0.9 / 50.0).abs() < 1e-15, "k = {k}");
+        assert!((k - 0.9 / 48.0).abs() < 1e-15, "k = {k}");
         // All-zero weights fall back to uniform weights.
         assert!((auto_exposure(&values, &[0.0; 100]) - 0.9 / 95.0).abs() < 1e-15);
         // Mostly black with one light: the light's luminance is used.
