@@ -3,9 +3,11 @@
 //! Three tables, each at about 1k, 4k and 16k patches (`--quick`: 1k and 4k):
 //! - ray queries: BVH build time, closest-hit and any-hit rays per second (form-factor-like rays:
 //!   origins on random patches, cosine-weighted directions);
-//! - form factors: rows per second of every method beside its error, measured as the mean L1
-//!   row error `sum_j |F_ij - F_ij^ref|` on a fixed sample of rows against the analytic kernel
-//!   with 256 visibility rays per pair (the best reference we have under occlusion);
+//! - form factors: rows per second of every method beside its error on a fixed sample of rows,
+//!   against the analytic kernel with 256 visibility rays per pair (the best reference we have
+//!   under occlusion): the RMS relative error of the gathered irradiance `sum_j F_ij B_j` for the
+//!   scene's solved radiosity B (what the solution feels), and the mean L1 row error
+//!   `sum_j |F_ij - F_ij^ref|` (what a view-factor user feels);
 //! - solvers: time, iterations, final residual and working memory to reach residual 1e-6 on the
 //!   Monte Carlo matrix of the scene.
 //!
@@ -67,12 +69,16 @@ pub fn run(quick: bool) -> Result<()> {
 
     println!("\n## Form factors: speed against error\n");
     println!(
-        "Error: mean over {SAMPLE_ROWS} sampled rows of sum_j |F_ij - F_ij^ref|, reference = analytic kernel with \
-         256 visibility rays per pair."
+        "Errors over {SAMPLE_ROWS} sampled rows against the analytic kernel with 256 visibility rays per pair: \
+         RMS relative error of the gathered irradiance sum_j F_ij B_j (B: the scene's default solution), and \
+         mean L1 row error sum_j |F_ij - F_ij^ref|."
     );
     println!();
-    println!("| method | parameters | patches | rows/s | full matrix s (est.) | mean L1 row error | max entry error estimate |");
-    println!("|---|---|---:|---:|---:|---:|---:|");
+    println!(
+        "| method | parameters | patches | rows/s | full matrix s (est.) | gather RMS rel. error | mean L1 row error | \
+         max entry error estimate |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|---:|");
     for (max_edge, mesh, trace) in &meshes {
         let n = mesh.patches.len();
         let sample: Vec<usize> = (0..SAMPLE_ROWS).map(|k| (k * 7919 + 13) % n).collect();
@@ -84,6 +90,25 @@ pub fn run(quick: bool) -> Result<()> {
         };
         let reference = form_factor::make_method(&reference, mesh, trace, &emitters)?;
         let ref_rows = rows(reference.as_ref(), &sample, n);
+        let b = pipeline::solve_scene(
+            &scene,
+            &SolveOptions {
+                max_edge: Some(*max_edge),
+                ..SolveOptions::default()
+            },
+            &pipeline::NoProgress,
+        )?
+        .radiosity;
+        let gather = |row: &[f64]| -> [f64; 3] {
+            let mut g = [0.0; 3];
+            for (f, bj) in row.iter().zip(&b) {
+                for c in 0..3 {
+                    g[c] += f * bj[c];
+                }
+            }
+            g
+        };
+        let ref_gather: Vec<[f64; 3]> = ref_rows.iter().map(|r| gather(r)).collect();
         let mut configs = vec![
             (
                 "montecarlo",
@@ -94,6 +119,14 @@ pub fn run(quick: bool) -> Result<()> {
                 },
             ),
             ("montecarlo", "1024 rays", FormFactorParams::default()),
+            (
+                "montecarlo",
+                "1024 rays, pure rays",
+                FormFactorParams {
+                    exact_emitters: false,
+                    ..FormFactorParams::default()
+                },
+            ),
             (
                 "montecarlo",
                 "4096 rays",
@@ -143,12 +176,22 @@ pub fn run(quick: bool) -> Result<()> {
                 .map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>())
                 .sum::<f64>()
                 / sample.len() as f64;
+            let (mut sq, mut count) = (0.0, 0usize);
+            for (row, g_ref) in got.iter().zip(&ref_gather) {
+                let g = gather(row);
+                for c in 0..3 {
+                    if g_ref[c] > 0.0 {
+                        sq += ((g[c] - g_ref[c]) / g_ref[c]).powi(2);
+                        count += 1;
+                    }
+                }
+            }
+            let gather_rms = (sq / count.max(1) as f64).sqrt();
             println!(
-                "| {name} | {label} | {n} | {rows_per_s:.0} | {:.1} | {l1:.3e} | {max_err:.2e} |",
+                "| {name} | {label} | {n} | {rows_per_s:.0} | {:.1} | {gather_rms:.3e} | {l1:.3e} | {max_err:.2e} |",
                 n as f64 / rows_per_s
             );
         }
-        let _ = max_edge;
     }
 
     println!(
