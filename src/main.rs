@@ -10,7 +10,7 @@ use clap::{Args, Parser, Subcommand};
 use radiosity::export::{self, ExportFormat};
 use radiosity::form_factor::{FormFactorKind, FormFactorParams};
 use radiosity::pipeline::{self, Progress, SolveOptions};
-use radiosity::render::{self, RenderMode, RenderOptions};
+use radiosity::render::{self, Accel, RenderMode, RenderOptions};
 use radiosity::scene::{self, Scene};
 use radiosity::solvers::{SolverKind, SolverOptions};
 
@@ -177,6 +177,9 @@ struct ImageArgs {
     /// Render mode: patches (flat), gouraud (interpolated) or gather (final gathering).
     #[arg(long, default_value = "gather")]
     mode: RenderMode,
+    /// Acceleration structure of the render's rays: bvh or grid (uniform grid, 3D-DDA).
+    #[arg(long, default_value = "bvh")]
+    accel: Accel,
     /// Image width in pixels (default: the scene camera's; alone, keeps its aspect ratio).
     #[arg(long)]
     width: Option<u32>,
@@ -203,6 +206,7 @@ impl ImageArgs {
     fn solve_default() -> ImageArgs {
         ImageArgs {
             mode: RenderMode::Gouraud,
+            accel: Accel::Bvh,
             width: None,
             height: None,
             spp: 1,
@@ -220,6 +224,7 @@ impl ImageArgs {
         }
         let options = RenderOptions {
             mode: self.mode,
+            accel: self.accel,
             spp: self.spp,
             gather_rays: self.gather_rays,
             shadow_rays: self.shadow_rays,

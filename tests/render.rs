@@ -6,7 +6,9 @@ use std::sync::OnceLock;
 use glam::DVec3;
 use radiosity::form_factor::closed_form::{element_to_parallel_rectangle, Rect};
 use radiosity::pipeline::{NoProgress, SolveOptions, Solved};
-use radiosity::render::{camera_for, Camera, Image, RenderMode, RenderOptions, Rendered, Renderer};
+use radiosity::render::{
+    camera_for, Accel, Camera, Image, RenderMode, RenderOptions, Rendered, Renderer,
+};
 use radiosity::sampling::Pcg32;
 use radiosity::scene::{self, Scene};
 use radiosity::trace::Ray;
@@ -251,6 +253,38 @@ fn renders_do_not_depend_on_the_thread_count() {
     assert_eq!(render_with(1), render_with(3));
 }
 
+/// The uniform grid gives the BVH's images (same watertight hits): in every mode at most 0.5%
+/// of the pixels differ at all (ties on shared edges may pick the neighbouring triangle).
+#[test]
+fn grid_and_bvh_render_the_same_images() {
+    let (scene, solved) = cornell();
+    let camera = camera_for(scene, solved, Some(40), Some(40));
+    for mode in RenderMode::ALL {
+        let render = |accel| {
+            let opts = RenderOptions {
+                accel,
+                gather_rays: 8,
+                ..options(mode)
+            };
+            Renderer::new(solved, opts)
+                .expect("valid options")
+                .render(&camera, &NoProgress)
+                .expect("renders")
+        };
+        let (a, b) = (render(Accel::Bvh), render(Accel::Grid));
+        let differ: Vec<usize> = (0..a.image.pixels().len())
+            .filter(|&k| a.image.pixels()[k] != b.image.pixels()[k])
+            .collect();
+        assert!(
+            differ.len() * 200 <= a.image.pixels().len(),
+            "{mode:?}: {} of {} pixels differ",
+            differ.len(),
+            a.image.pixels().len()
+        );
+        assert_eq!(a.stats.primary_rays, b.stats.primary_rays);
+    }
+}
+
 /// PNG and PFM files read back: the PNG decodes to the image's 8-bit sRGB bytes, the PFM to
 /// the radiance within f32 rounding.
 #[test]
@@ -296,13 +330,15 @@ fn cli_render_writes_images_and_rejects_bad_options() {
         "4",
         "--mode",
         "gather",
+        "--accel",
+        "grid",
         "--out",
         out.to_str().unwrap(),
         "--quiet",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("render gather: 24x16"), "{stdout}");
+    assert!(stdout.contains("render gather: 24x16, grid"), "{stdout}");
     let pfm = Image::from_pfm(&std::fs::read(out.join("cornell_box.pfm")).unwrap()).unwrap();
     assert_eq!((pfm.width(), pfm.height()), (24, 16));
     assert!(out.join("cornell_box.png").exists());
@@ -333,6 +369,7 @@ fn cli_render_writes_images_and_rejects_bad_options() {
         vec!["--width", "0"],
         vec!["--exposure", "-1"],
         vec!["--mode", "phong-ish"],
+        vec!["--accel", "kd-tree"],
     ] {
         let mut all = vec![
             "render",

@@ -29,11 +29,11 @@ use std::f64::consts::PI;
 use glam::{DVec2, DVec3};
 
 use super::gouraud::SurfacePoint;
-use super::Sample;
+use super::{Sample, Tracer};
 use crate::form_factor::analytic::point_to_polygon;
 use crate::pipeline::Solved;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
-use crate::trace::{Ray, TraceMesh};
+use crate::trace::Ray;
 
 /// An emitting patch, ready for sampling.
 #[derive(Clone, Debug)]
@@ -101,7 +101,7 @@ impl Emitter {
 /// estimated variance and the rays it cast.
 pub(crate) fn gather(
     solved: &Solved,
-    trace: &TraceMesh,
+    trace: &Tracer,
     emitters: &[Emitter],
     gather_rays: u32,
     shadow_rays: u32,

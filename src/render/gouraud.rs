@@ -11,8 +11,9 @@ use std::f64::consts::PI;
 
 use glam::DVec3;
 
+use super::Tracer;
 use crate::pipeline::Solved;
-use crate::trace::{Hit, TraceMesh};
+use crate::trace::Hit;
 
 /// Where a ray met the mesh, with what interpolation needs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,8 +30,8 @@ pub struct SurfacePoint {
 }
 
 impl SurfacePoint {
-    /// The surface point of `hit`, a hit on `trace` built from `solved.mesh`.
-    pub fn of_hit(solved: &Solved, trace: &TraceMesh, hit: &Hit) -> SurfacePoint {
+    /// The surface point of `hit`, a hit of `trace` (built from `solved.mesh`).
+    pub fn of_hit(solved: &Solved, trace: &Tracer, hit: &Hit) -> SurfacePoint {
         let patch = trace.patch_of(hit.prim);
         let p = &solved.mesh.patches[patch as usize];
         let k = (hit.prim - trace.patch_prims(patch).start) as usize;

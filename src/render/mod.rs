@@ -25,10 +25,12 @@
 pub mod camera;
 pub mod gather;
 pub mod gouraud;
+pub mod grid;
 pub mod image;
 
 pub use camera::Camera;
 pub use gouraud::SurfacePoint;
+pub use grid::Grid;
 pub use image::{Image, PfmError};
 
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -40,7 +42,7 @@ use rayon::prelude::*;
 use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
-use crate::trace::{Ray, TraceMesh};
+use crate::trace::{Hit, Ray, TraceMesh, OFFSET_ULPS};
 use gather::Emitter;
 
 /// Side of the square tiles rendered in parallel, pixels.
@@ -90,10 +92,127 @@ impl std::str::FromStr for RenderMode {
     }
 }
 
+/// The acceleration structure the renderer's rays traverse.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Accel {
+    /// The SAH BVH of [`crate::trace`].
+    #[default]
+    Bvh,
+    /// A uniform grid with 3D-DDA ([`grid`]).
+    Grid,
+}
+
+impl Accel {
+    pub fn name(self) -> &'static str {
+        match self {
+            Accel::Bvh => "bvh",
+            Accel::Grid => "grid",
+        }
+    }
+}
+
+/// A name that is not an [`Accel`].
+#[derive(Debug, thiserror::Error)]
+#[error("unknown acceleration structure `{name}` (expected bvh or grid)")]
+pub struct UnknownAccel {
+    pub name: String,
+}
+
+impl std::str::FromStr for Accel {
+    type Err = UnknownAccel;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [Accel::Bvh, Accel::Grid]
+            .into_iter()
+            .find(|a| a.name().eq_ignore_ascii_case(s.trim()))
+            .ok_or_else(|| UnknownAccel {
+                name: s.to_string(),
+            })
+    }
+}
+
+/// The ray queries of the renderer over the chosen acceleration structure: the same answers
+/// either way (both use the watertight triangle test over the same primitives).
+pub struct Tracer {
+    mesh: TraceMesh,
+    grid: Option<Grid>,
+}
+
+impl Tracer {
+    /// Builds the BVH, and the grid when asked for.
+    pub fn new(mesh: &meshing::Mesh, accel: Accel) -> Tracer {
+        let mesh = TraceMesh::new(mesh);
+        let grid = (accel == Accel::Grid).then(|| Grid::build(mesh.bvh()));
+        Tracer { mesh, grid }
+    }
+
+    /// The BVH and triangle → patch map (present for either structure).
+    pub fn mesh(&self) -> &TraceMesh {
+        &self.mesh
+    }
+
+    /// The nearest hit with `t` in `(t_min, t_max)`.
+    pub fn closest_hit(&self, ray: &Ray, t_min: f64, t_max: f64) -> Option<Hit> {
+        match &self.grid {
+            None => self.mesh.closest_hit(ray, t_min, t_max),
+            Some(g) => g.closest_hit_filtered(ray, t_min, t_max, |_| true),
+        }
+    }
+
+    /// The nearest hit ignoring patch `skip`'s triangles.
+    pub fn closest_hit_except(&self, ray: &Ray, t_min: f64, t_max: f64, skip: u32) -> Option<Hit> {
+        match &self.grid {
+            None => self.mesh.closest_hit_except(ray, t_min, t_max, skip),
+            Some(g) => {
+                let r = self.mesh.patch_prims(skip);
+                g.closest_hit_filtered(ray, t_min, t_max, |p| !r.contains(&p))
+            }
+        }
+    }
+
+    /// [`TraceMesh::visible`] over the chosen structure.
+    pub fn visible(&self, p: DVec3, patch_p: u32, q: DVec3, patch_q: u32) -> bool {
+        let Some(g) = &self.grid else {
+            return self.mesh.visible(p, patch_p, q, patch_q);
+        };
+        let d = q - p;
+        let dist = d.length();
+        let eps = OFFSET_ULPS * f64::EPSILON * self.mesh.bvh().error_scale();
+        if dist <= 2.0 * eps {
+            return true;
+        }
+        let (a, b) = (
+            self.mesh.patch_prims(patch_p),
+            self.mesh.patch_prims(patch_q),
+        );
+        let ray = Ray::new(p, d / dist);
+        !g.any_hit_filtered(&ray, eps, dist - eps, |x| {
+            !a.contains(&x) && !b.contains(&x)
+        })
+    }
+
+    /// [`TraceMesh::offset_origin`].
+    pub fn offset_origin(&self, p: DVec3, n: DVec3, dir: DVec3) -> DVec3 {
+        self.mesh.offset_origin(p, n, dir)
+    }
+
+    /// The patch triangle `prim` belongs to.
+    pub fn patch_of(&self, prim: u32) -> u32 {
+        self.mesh.patch_of(prim)
+    }
+
+    /// The primitive ids of `patch`'s triangles.
+    pub fn patch_prims(&self, patch: u32) -> std::ops::Range<u32> {
+        self.mesh.patch_prims(patch)
+    }
+}
+
 /// Everything a render can be asked to do differently (see the module doc's table).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderOptions {
     pub mode: RenderMode,
+    /// Acceleration structure (same images; a speed comparison).
+    pub accel: Accel,
     pub spp: u32,
     pub gather_rays: u32,
     pub shadow_rays: u32,
@@ -104,6 +223,7 @@ impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
             mode: RenderMode::Gather,
+            accel: Accel::Bvh,
             spp: 1,
             gather_rays: 64,
             shadow_rays: 4,
@@ -192,11 +312,12 @@ impl RenderStats {
             _ => String::new(),
         };
         format!(
-            "render {}: {}x{}, {} spp{knobs}; {:.3} s, {:.3e} rays/s ({} primary, {} shadow, {} gather); \
+            "render {}: {}x{}, {}, {} spp{knobs}; {:.3} s, {:.3e} rays/s ({} primary, {} shadow, {} gather); \
              per-pixel noise: rms std error {:.3e} W/(m^2 sr) = {:.2}% of the mean luminance {:.3e}",
             o.mode.name(),
             self.width,
             self.height,
+            o.accel.name(),
             o.spp,
             self.seconds,
             self.rays_per_second(),
@@ -253,7 +374,7 @@ pub fn camera_for(
 /// Shades a solved mesh.
 pub struct Renderer<'a> {
     solved: &'a Solved,
-    trace: TraceMesh,
+    trace: Tracer,
     emitters: Vec<Emitter>,
     options: RenderOptions,
 }
@@ -267,14 +388,14 @@ impl<'a> Renderer<'a> {
         options.check()?;
         Ok(Renderer {
             solved,
-            trace: TraceMesh::new(&solved.mesh),
+            trace: Tracer::new(&solved.mesh, options.accel),
             emitters: Emitter::all(solved),
             options,
         })
     }
 
-    /// The BVH the renderer traces.
-    pub fn trace(&self) -> &TraceMesh {
+    /// The ray queries the renderer uses.
+    pub fn tracer(&self) -> &Tracer {
         &self.trace
     }
 

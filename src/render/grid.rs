@@ -1,0 +1,298 @@
+//! A uniform grid over the triangles of a [`Bvh`], traversed by 3D-DDA (Amanatides & Woo 1987,
+//! "A fast voxel traversal algorithm for ray tracing"): the alternative acceleration structure
+//! of `--accel grid`, for comparison with the BVH.
+//!
+//! Each triangle is listed in every cell its bounding box (padded by [`PAD`] of the grid
+//! diagonal) overlaps; a ray visits the cells it crosses in order of `t`, testing their
+//! triangles with the same watertight test as the BVH ([`intersect_triangle`]), and stops when
+//! the nearest hit so far lies before the exit of the current cell. The answers are the BVH's:
+//! every hit point lies in a visited cell (the padding absorbs rounding at cell faces). No
+//! mailboxing: a triangle spanning several cells may be tested more than once.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `DENSITY` | target triangles per cell: cells = `N / DENSITY` over the box | 0.5 | time |
+//! | `MAX_RES` | cells per axis at most | 256 | memory |
+
+use glam::DVec3;
+
+use crate::trace::{intersect_triangle, Aabb, Bvh, Hit, Ray};
+
+/// Target triangles per cell.
+pub const DENSITY: f64 = 0.5;
+/// Largest number of cells per axis.
+pub const MAX_RES: usize = 256;
+/// Padding of triangle boxes, as a fraction of the grid diagonal.
+pub const PAD: f64 = 1e-9;
+
+/// A uniform grid of triangle lists.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    triangles: Vec<[DVec3; 3]>,
+    lo: DVec3,
+    hi: DVec3,
+    res: [usize; 3],
+    cell: DVec3,
+    /// Cell `c`'s triangles are `items[start[c]..start[c + 1]]` (CSR).
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Grid {
+    /// Builds the grid over `bvh`'s triangles; primitive ids are the BVH's.
+    pub fn build(bvh: &Bvh) -> Grid {
+        let n = bvh.len();
+        let triangles: Vec<[DVec3; 3]> = (0..n as u32).map(|p| bvh.triangle(p)).collect();
+        let b: Aabb = bvh.bounds();
+        let (lo, hi) = if n == 0 {
+            (DVec3::ZERO, DVec3::ONE)
+        } else {
+            let pad = ((b.max - b.min).length() * 1e-6).max(1e-300);
+            (b.min - DVec3::splat(pad), b.max + DVec3::splat(pad))
+        };
+        let extent = hi - lo;
+        let volume = extent.x * extent.y * extent.z;
+        let k = ((n as f64 / DENSITY) / volume).cbrt();
+        let res =
+            [extent.x, extent.y, extent.z].map(|e| ((e * k).ceil() as usize).clamp(1, MAX_RES));
+        let cell = extent / DVec3::new(res[0] as f64, res[1] as f64, res[2] as f64);
+        let pad = extent.length() * PAD;
+        let cells = res[0] * res[1] * res[2];
+        let range = |t: &[DVec3; 3]| {
+            let tlo = t[0].min(t[1]).min(t[2]) - DVec3::splat(pad);
+            let thi = t[0].max(t[1]).max(t[2]) + DVec3::splat(pad);
+            let idx = |p: DVec3, a: usize| {
+                (((p[a] - lo[a]) / cell[a]).floor().max(0.0) as usize).min(res[a] - 1)
+            };
+            (
+                [idx(tlo, 0), idx(tlo, 1), idx(tlo, 2)],
+                [idx(thi, 0), idx(thi, 1), idx(thi, 2)],
+            )
+        };
+        let mut count = vec![0u32; cells + 1];
+        let each = |t: &[DVec3; 3], f: &mut dyn FnMut(usize)| {
+            let (a, b) = range(t);
+            for z in a[2]..=b[2] {
+                for y in a[1]..=b[1] {
+                    for x in a[0]..=b[0] {
+                        f((z * res[1] + y) * res[0] + x);
+                    }
+                }
+            }
+        };
+        for t in &triangles {
+            each(t, &mut |c| count[c + 1] += 1);
+        }
+        for c in 0..cells {
+            count[c + 1] += count[c];
+        }
+        let mut fill = count.clone();
+        let mut items = vec![0u32; count[cells] as usize];
+        for (p, t) in triangles.iter().enumerate() {
+            each(t, &mut |c| {
+                items[fill[c] as usize] = p as u32;
+                fill[c] += 1;
+            });
+        }
+        Grid {
+            triangles,
+            lo,
+            hi,
+            res,
+            cell,
+            start: count,
+            items,
+        }
+    }
+
+    /// Cells per axis.
+    pub fn resolution(&self) -> [usize; 3] {
+        self.res
+    }
+
+    /// Triangle references stored (a triangle counts once per cell it is listed in).
+    pub fn references(&self) -> usize {
+        self.items.len()
+    }
+
+    /// The nearest hit with `t` in `(t_min, t_max)` among the triangles `accept` admits.
+    pub fn closest_hit_filtered(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        accept: impl Fn(u32) -> bool,
+    ) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut limit = t_max;
+        self.walk(ray, t_min.max(0.0), t_max, |items, t_exit| {
+            for &p in items {
+                if !accept(p) {
+                    continue;
+                }
+                let tri = &self.triangles[p as usize];
+                if let Some(h) = intersect_triangle(ray.origin, ray.dir, tri, t_min, limit) {
+                    limit = h.t;
+                    best = Some(Hit {
+                        t: h.t,
+                        prim: p,
+                        u: h.u,
+                        v: h.v,
+                        front: h.front,
+                    });
+                }
+            }
+            // Stop once the nearest hit lies before this cell's exit.
+            best.is_some_and(|b| b.t <= t_exit)
+        });
+        best
+    }
+
+    /// Whether any triangle `accept` admits is hit with `t` in `(t_min, t_max)`.
+    pub fn any_hit_filtered(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        accept: impl Fn(u32) -> bool,
+    ) -> bool {
+        let mut found = false;
+        self.walk(ray, t_min.max(0.0), t_max, |items, _| {
+            found = items.iter().any(|&p| {
+                accept(p)
+                    && intersect_triangle(
+                        ray.origin,
+                        ray.dir,
+                        &self.triangles[p as usize],
+                        t_min,
+                        t_max,
+                    )
+                    .is_some()
+            });
+            found
+        });
+        found
+    }
+
+    /// Visits the cells `ray` crosses within `[t_min, t_max]` in order, calling `visit(items,
+    /// t_exit)` until it returns true.
+    fn walk(&self, ray: &Ray, t_min: f64, t_max: f64, mut visit: impl FnMut(&[u32], f64) -> bool) {
+        if self.items.is_empty() || !(t_min < t_max) || !ray.dir.is_finite() {
+            return;
+        }
+        // Clip to the grid box (slab test).
+        let inv = DVec3::ONE / ray.dir;
+        let t0s = (self.lo - ray.origin) * inv;
+        let t1s = (self.hi - ray.origin) * inv;
+        let near = t0s.min(t1s);
+        let far = t0s.max(t1s);
+        let enter = near.max_element().max(t_min);
+        let exit = far.min_element().min(t_max);
+        if !(enter <= exit) {
+            return;
+        }
+        let p = ray.at(enter);
+        let mut cell = [0usize; 3];
+        let mut step = [0isize; 3];
+        let mut t_next = [f64::INFINITY; 3];
+        let mut t_delta = [f64::INFINITY; 3];
+        for a in 0..3 {
+            let c = ((p[a] - self.lo[a]) / self.cell[a]).floor();
+            cell[a] = (c.max(0.0) as usize).min(self.res[a] - 1);
+            let d = ray.dir[a];
+            if d > 0.0 {
+                step[a] = 1;
+                let edge = self.lo[a] + (cell[a] + 1) as f64 * self.cell[a];
+                t_next[a] = (edge - ray.origin[a]) * inv[a];
+                t_delta[a] = self.cell[a] * inv[a];
+            } else if d < 0.0 {
+                step[a] = -1;
+                let edge = self.lo[a] + cell[a] as f64 * self.cell[a];
+                t_next[a] = (edge - ray.origin[a]) * inv[a];
+                t_delta[a] = -self.cell[a] * inv[a];
+            }
+        }
+        loop {
+            let c = (cell[2] * self.res[1] + cell[1]) * self.res[0] + cell[0];
+            let items = &self.items[self.start[c] as usize..self.start[c + 1] as usize];
+            let a = if t_next[0] < t_next[1] {
+                if t_next[0] < t_next[2] {
+                    0
+                } else {
+                    2
+                }
+            } else if t_next[1] < t_next[2] {
+                1
+            } else {
+                2
+            };
+            let t_exit = t_next[a].min(exit);
+            if !items.is_empty() && visit(items, t_exit) {
+                return;
+            }
+            if t_next[a] > exit {
+                return;
+            }
+            let next = cell[a] as isize + step[a];
+            if next < 0 || next >= self.res[a] as isize {
+                return;
+            }
+            cell[a] = next as usize;
+            t_next[a] += t_delta[a];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Pcg32;
+
+    /// Random rays through a cloud of random triangles: the grid finds exactly the BVH's
+    /// closest hits and any-hit answers.
+    #[test]
+    fn grid_answers_are_the_bvh_answers() {
+        let mut rng = Pcg32::new(3, 0);
+        let mut pt = |s: f64| {
+            DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * s - DVec3::splat(s / 2.0)
+        };
+        let triangles: Vec<[DVec3; 3]> = (0..500)
+            .map(|_| {
+                let c = pt(10.0);
+                [c + pt(1.5), c + pt(1.5), c + pt(1.5)]
+            })
+            .collect();
+        let bvh = Bvh::build(triangles);
+        let grid = Grid::build(&bvh);
+        assert!(
+            grid.resolution().iter().all(|&r| r > 1),
+            "{:?}",
+            grid.resolution()
+        );
+        let mut hits = 0;
+        for k in 0..4000 {
+            let mut r = Pcg32::new(4, k);
+            let o = DVec3::new(r.next_f64(), r.next_f64(), r.next_f64()) * 16.0 - DVec3::splat(8.0);
+            let d = DVec3::new(r.next_f64(), r.next_f64(), r.next_f64()) * 2.0 - DVec3::ONE;
+            if d.length() < 1e-3 {
+                continue;
+            }
+            let ray = Ray::new(o, d.normalize());
+            let a = bvh.closest_hit(&ray, 0.0, f64::INFINITY);
+            let b = grid.closest_hit_filtered(&ray, 0.0, f64::INFINITY, |_| true);
+            assert_eq!(
+                a.map(|h| (h.prim, h.t)),
+                b.map(|h| (h.prim, h.t)),
+                "ray {k}: {ray:?}"
+            );
+            hits += usize::from(a.is_some());
+            let t_max = 3.0;
+            assert_eq!(
+                bvh.any_hit(&ray, 0.0, t_max),
+                grid.any_hit_filtered(&ray, 0.0, t_max, |_| true),
+                "any-hit of ray {k}"
+            );
+        }
+        assert!(hits > 500, "too few hits ({hits}) to mean anything");
+    }
+}
