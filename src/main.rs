@@ -199,6 +199,9 @@ struct ImageArgs {
     /// pixel luminance maps to 0.9.
     #[arg(long)]
     exposure: Option<f64>,
+    /// Also time primary and shadow rays per second with the BVH and with the grid.
+    #[arg(long)]
+    ray_bench: bool,
 }
 
 impl ImageArgs {
@@ -213,6 +216,7 @@ impl ImageArgs {
             gather_rays: 64,
             shadow_rays: 4,
             exposure: None,
+            ray_bench: false,
         }
     }
 
@@ -409,10 +413,23 @@ fn run_render(
         .with_context(|| format!("writing {}", pfm.display()))?;
     written.push(png);
     written.push(pfm);
-    Ok(format!(
-        "{}; exposure {exposure:.4e}",
-        rendered.stats.summary_line()
-    ))
+    let mut line = format!("{}; exposure {exposure:.4e}", rendered.stats.summary_line());
+    if image.ray_bench {
+        let camera = render::camera_for(scene, solved, image.width, image.height);
+        for accel in [Accel::Bvh, Accel::Grid] {
+            let r = render::Renderer::new(solved, RenderOptions { accel, ..*options })?
+                .ray_throughput(&camera);
+            line.push_str(&format!(
+                "\nrays with {}: {:.3e} primary/s ({} rays), {:.3e} shadow/s ({} rays)",
+                accel.name(),
+                r.primary_per_s,
+                r.primary,
+                r.shadow_per_s,
+                r.shadow
+            ));
+        }
+    }
+    Ok(line)
 }
 
 fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {

@@ -85,7 +85,7 @@ impl Emitter {
     }
 
     /// A uniform point of the patch.
-    fn sample(&self, rng: &mut Pcg32) -> DVec3 {
+    pub fn sample(&self, rng: &mut Pcg32) -> DVec3 {
         let pick = rng.next_f64();
         let k = self
             .cumulative

@@ -543,6 +543,65 @@ impl<'a> Renderer<'a> {
     }
 }
 
+/// Primary and shadow ray rates of one acceleration structure ([`Renderer::ray_throughput`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayThroughput {
+    pub accel: Accel,
+    pub primary: u64,
+    pub primary_per_s: f64,
+    pub shadow: u64,
+    pub shadow_per_s: f64,
+}
+
+impl<'a> Renderer<'a> {
+    /// Times the two ray kinds of a render separately: one closest-hit primary ray per pixel
+    /// centre, then one shadow ray (any-hit, [`Tracer::visible`]) from each front-side hit to
+    /// a uniform point of a uniformly chosen emitter patch. Rates use the wall clock of the
+    /// parallel passes (all threads).
+    pub fn ray_throughput(&self, camera: &Camera) -> RayThroughput {
+        let (w, h) = (camera.width, camera.height);
+        let t = Instant::now();
+        let hits: Vec<Option<SurfacePoint>> = (0..w * h)
+            .into_par_iter()
+            .map(|k| {
+                let ray = camera.ray(f64::from(k % w) + 0.5, f64::from(k / w) + 0.5);
+                self.trace
+                    .closest_hit(&ray, 0.0, f64::INFINITY)
+                    .map(|hit| SurfacePoint::of_hit(self.solved, &self.trace, &hit))
+            })
+            .collect();
+        let primary_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let shadow: u64 = if self.emitters.is_empty() {
+            0
+        } else {
+            hits.par_iter()
+                .enumerate()
+                .map(|(k, sp)| {
+                    let Some(sp) = sp.filter(|sp| sp.front) else {
+                        return 0;
+                    };
+                    let mut rng = Pcg32::new(self.options.seed, k as u64);
+                    let em = &self.emitters[rng.below(self.emitters.len() as u32) as usize];
+                    let q = em.sample(&mut rng);
+                    let _ =
+                        std::hint::black_box(self.trace.visible(sp.point, sp.patch, q, em.patch));
+                    1
+                })
+                .sum()
+        };
+        let shadow_s = t.elapsed().as_secs_f64();
+        let primary = u64::from(w) * u64::from(h);
+        RayThroughput {
+            accel: self.options.accel,
+            primary,
+            primary_per_s: primary as f64 / primary_s.max(1e-9),
+            shadow,
+            shadow_per_s: shadow as f64 / shadow_s.max(1e-9),
+        }
+    }
+}
+
 /// Renders `solved` as `scene`'s camera (resized to `width`/`height` when given) sees it.
 ///
 /// # Errors
