@@ -15,6 +15,7 @@ pub mod reference;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod study;
 pub mod trace;
 pub mod viewfactors;
 

@@ -37,6 +37,9 @@ enum Command {
     Bench(BenchArgs),
     /// Solve a scene and render it to NAME.png and NAME.pfm (takes every option of solve too).
     Render(RenderArgs),
+    /// Convergence study on analytic cases: error against patch count and time per method and
+    /// solver, with fitted orders (see radiosity::study).
+    Study(StudyArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -163,6 +166,18 @@ struct BenchArgs {
     quick: bool,
 }
 
+#[derive(Args, Debug)]
+struct StudyArgs {
+    /// Cases: cube, sphere, parallel, perpendicular, occluded (default: all).
+    cases: Vec<radiosity::study::CaseId>,
+    /// Output directory for study.json, study.csv, study.md and the SVG plots.
+    #[arg(long, default_value = "out/study")]
+    out: PathBuf,
+    /// The small grid (a few seconds; what the tests run).
+    #[arg(long)]
+    quick: bool,
+}
+
 #[derive(Args, Debug, Clone)]
 struct RenderArgs {
     #[command(flatten)]
@@ -257,6 +272,7 @@ fn main() -> ExitCode {
         Some(Command::Render(args)) => run_solve(&args.solve, &args.image),
         Some(Command::Viewfactors(args)) => run_viewfactors(&args),
         Some(Command::Bench(args)) => radiosity::bench::run(args.quick),
+        Some(Command::Study(args)) => run_study(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -493,6 +509,35 @@ fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {
         "largest per-entry error estimate of the patch factors: {:.3e}",
         vf.max_patch_entry_error
     );
+    Ok(())
+}
+
+fn run_study(args: &StudyArgs) -> Result<()> {
+    use radiosity::study;
+    let options = study::StudyOptions {
+        cases: args.cases.clone(),
+        quick: args.quick,
+    };
+    let result = study::run_study(&options, &mut |r| {
+        eprintln!(
+            "{:>13} level {:>2} {:>16} {:>12}: N {:>5}, {:>8.3} s, patch RMS {:.2e}, vertex RMS {:.2e}",
+            r.case.name(),
+            r.level,
+            r.method,
+            r.solver,
+            r.patches,
+            r.time_s,
+            r.patch_rms,
+            r.vertex_rms
+        )
+    })
+    .context("running the convergence study")?;
+    let written = study::write_outputs(&result, &args.out)
+        .with_context(|| format!("writing the study to {}", args.out.display()))?;
+    println!("{}", study::to_markdown(&result));
+    for w in written {
+        println!("wrote {}", w.display());
+    }
     Ok(())
 }
 
