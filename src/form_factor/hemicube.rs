@@ -203,53 +203,68 @@ impl<'m> Hemicube<'m> {
             .collect()
     }
 
-    /// Rasterises the hemicube at `eye` for shooter `i` into the scratch buffers.
+    /// Rasterises the hemicube at `eye` for shooter `i` into the scratch buffer.
     fn rasterize(&self, i: usize, eye: DVec3, frame: &Frame, s: &mut Scratch) {
         let res = self.options.resolution;
-        s.depth.fill(0.0);
-        s.ids.fill(NOTHING);
-        s.local.clear();
-        s.local
-            .extend(self.mesh.vertices.iter().map(|&v| frame.local(v - eye)));
+        s.pixels.fill(EMPTY);
         // Near plane: anything closer to the eye than this is ignored (it covers no pixel
         // centre unless it touches the eye, i.e. lies in the shooter's plane).
         let eps = 1e-9 * self.radius[i].max(f64::MIN_POSITIVE);
+        s.local.clear();
+        s.codes.clear();
+        for &v in &self.mesh.vertices {
+            let p = frame.local(v - eye);
+            s.local.push(p);
+            s.codes.push(outcode(p, eps));
+        }
+        let half = res as f64 / 2.0;
         for (j, patch) in self.mesh.patches.iter().enumerate() {
             if j == i {
                 continue;
             }
             let corners = patch.corners();
             let mut pts = [DVec3::ZERO; 4];
-            let mut zmax = f64::NEG_INFINITY;
+            // Outside bits shared by all corners (a plane they are all outside of), and those
+            // of any corner (planes to clip against).
+            let (mut all_out, mut any_out) = (u32::MAX, 0);
             for (k, &c) in corners.iter().enumerate() {
                 pts[k] = s.local[c as usize];
-                zmax = zmax.max(pts[k].z);
+                let code = s.codes[c as usize];
+                all_out &= code;
+                any_out |= code;
             }
-            if zmax <= 0.0 {
+            if all_out & BEHIND != 0 {
                 continue;
             }
             let pts = &pts[..corners.len()];
             // Plane of j seen from the eye: n_j . (p - eye) = d for p on j.
             let n_local = frame.local(patch.normal);
             let d = n_local.dot(pts[0]);
-            let scale = pts.iter().map(|p| p.length()).fold(0.0, f64::max);
-            if d.abs() <= 1e-14 * scale {
+            let scale2 = pts.iter().map(|p| p.length_squared()).fold(0.0, f64::max);
+            if d * d <= 1e-28 * scale2 {
                 continue; // edge-on: no area on the image
             }
             let id = if d < 0.0 { j as u32 } else { ABSORBED };
             for face in FACES {
-                let w = res;
-                let h = if face == Face::Top { res } else { res / 2 };
-                let offset = face.offset(res);
-                let mut fbuf = [DVec3::ZERO; 4];
-                for (k, &p) in pts.iter().enumerate() {
-                    fbuf[k] = face.coords(p);
-                }
-                let fpts = &fbuf[..pts.len()];
-                let Some(poly) = clip_to_frustum(fpts, face, eps) else {
+                let mask = face.outside_mask();
+                if all_out & mask != 0 {
                     continue;
+                }
+                let mut fbuf = SmallPoly {
+                    v: [DVec3::ZERO; MAX_CLIPPED],
+                    len: pts.len(),
                 };
-                let half = res as f64 / 2.0;
+                for (k, &p) in pts.iter().enumerate() {
+                    fbuf.v[k] = face.coords(p);
+                }
+                let poly = if any_out & mask == 0 {
+                    fbuf
+                } else {
+                    match clip_to_frustum(&fbuf, face, eps) {
+                        Some(poly) => poly,
+                        None => continue,
+                    }
+                };
                 let vshift = if face == Face::Top { 1.0 } else { 0.0 };
                 let mut screen = [DVec2::ZERO; MAX_CLIPPED];
                 for (k, p) in poly.iter().enumerate() {
@@ -263,9 +278,10 @@ impl<'m> Hemicube<'m> {
                     dy: nf.y / (half * d),
                     c: (nf.z - nf.x - vshift * nf.y) / d,
                 };
+                let (w, h) = face.size(res);
+                let offset = face.offset(res);
                 let target = Target {
-                    depth: &mut s.depth[offset..offset + w * h],
-                    ids: &mut s.ids[offset..offset + w * h],
+                    pixels: &mut s.pixels[offset..offset + w * h],
                     width: w,
                     height: h,
                 };
@@ -281,44 +297,101 @@ impl<'m> Hemicube<'m> {
         }
     }
 
-    /// Adds `weight * dF_p` of every pixel to its receiver in `out`, and half the weight of
-    /// each receiver's boundary pixels to `edge`.
-    fn accumulate(&self, s: &Scratch, weight: f64, out: &mut [f64], edge: &mut [f64]) {
+    /// Adds `weight * dF_p` of every pixel to its receiver in `out`.
+    fn accumulate(&self, s: &Scratch, weight: f64, out: &mut [f64]) {
         let res = self.options.resolution;
         let n = out.len();
         for face in FACES {
-            let (w, h) = if face == Face::Top {
-                (res, res)
-            } else {
-                (res, res / 2)
-            };
+            let (w, h) = face.size(res);
             let offset = face.offset(res);
-            let ids = &s.ids[offset..offset + w * h];
-            let weights = if face == Face::Top {
-                &self.top_weights
-            } else {
-                &self.side_weights
-            };
-            for y in 0..h {
-                for x in 0..w {
-                    let p = y * w + x;
-                    let id = ids[p];
-                    if id as usize >= n {
-                        continue;
+            let pixels = &s.pixels[offset..offset + w * h];
+            let weights = self.face_weights(face);
+            // Runs of one receiver are summed first: one scattered add per run.
+            let (mut run, mut sum) = (NOTHING, 0.0);
+            for (&key, &dw) in pixels.iter().zip(weights) {
+                let id = key as u32;
+                if id != run {
+                    if (run as usize) < n {
+                        out[run as usize] += weight * sum;
                     }
-                    let f = weight * weights[p];
-                    out[id as usize] += f;
-                    let boundary = (x > 0 && ids[p - 1] != id)
-                        || (x + 1 < w && ids[p + 1] != id)
-                        || (y > 0 && ids[p - w] != id)
-                        || (y + 1 < h && ids[p + w] != id);
-                    if boundary {
-                        edge[id as usize] += 0.5 * f;
-                    }
+                    run = id;
+                    sum = 0.0;
+                }
+                sum += dw;
+            }
+            if (run as usize) < n {
+                out[run as usize] += weight * sum;
+            }
+        }
+    }
+
+    /// Adds half the weight of each receiver's boundary pixels (a 4-neighbour in the face
+    /// shows something else) times `weight` to `edge`.
+    fn accumulate_edges(&self, s: &Scratch, weight: f64, edge: &mut [f64]) {
+        let res = self.options.resolution;
+        let n = edge.len();
+        for face in FACES {
+            let (w, h) = face.size(res);
+            let offset = face.offset(res);
+            let ids = &s.pixels[offset..offset + w * h];
+            let weights = self.face_weights(face);
+            for p in 0..w * h {
+                let id = ids[p] as u32;
+                if (id as usize) < n && is_boundary(ids, p, w, h) {
+                    edge[id as usize] += 0.5 * weight * weights[p];
                 }
             }
         }
     }
+
+    /// The pixel sum of receiver `id` in the current raster, and half the weight of its
+    /// boundary pixels.
+    fn pixel_and_edge_weight(&self, s: &Scratch, id: u32) -> (f64, f64) {
+        let res = self.options.resolution;
+        let (mut total, mut edge) = (0.0, 0.0);
+        for face in FACES {
+            let (w, h) = face.size(res);
+            let offset = face.offset(res);
+            let ids = &s.pixels[offset..offset + w * h];
+            let weights = self.face_weights(face);
+            for (r, row) in ids.chunks_exact(w).enumerate() {
+                // Branch-free scan first: most rows do not show the receiver.
+                if !row.iter().fold(false, |a, &k| a | (k as u32 == id)) {
+                    continue;
+                }
+                for x in 0..w {
+                    let p = r * w + x;
+                    if ids[p] as u32 != id {
+                        continue;
+                    }
+                    total += weights[p];
+                    if is_boundary(ids, p, w, h) {
+                        edge += 0.5 * weights[p];
+                    }
+                }
+            }
+        }
+        (total, edge)
+    }
+
+    /// The delta form factors of a face's pixels, row-major.
+    fn face_weights(&self, face: Face) -> &[f64] {
+        if face == Face::Top {
+            &self.top_weights
+        } else {
+            &self.side_weights
+        }
+    }
+}
+
+/// Whether pixel `p` of a `w x h` face has a 4-neighbour showing another receiver.
+fn is_boundary(ids: &[u64], p: usize, w: usize, h: usize) -> bool {
+    let (x, y) = (p % w, p / w);
+    let id = ids[p] as u32;
+    (x > 0 && ids[p - 1] as u32 != id)
+        || (x + 1 < w && ids[p + 1] as u32 != id)
+        || (y > 0 && ids[p - w] as u32 != id)
+        || (y + 1 < h && ids[p + w] as u32 != id)
 }
 
 impl FormFactorMethod for Hemicube<'_> {
@@ -347,11 +420,17 @@ impl FormFactorMethod for Hemicube<'_> {
         );
         SCRATCH.with(|cell| {
             let mut s = cell.borrow_mut();
-            s.prepare(self.options.resolution, n);
+            s.prepare(self.options.resolution, if eyes.len() > 1 { n } else { 0 });
+            // One eye point: the boundary weight of the largest entry is read off the last
+            // raster at the end; several: every receiver's is accumulated per raster.
+            let several = eyes.len() > 1;
             let mut edge = std::mem::take(&mut s.edge);
             for &(eye, weight) in &eyes {
                 self.rasterize(i, eye, &frame, &mut s);
-                self.accumulate(&s, weight, out, &mut edge);
+                self.accumulate(&s, weight, out);
+                if several {
+                    self.accumulate_edges(&s, weight, &mut edge);
+                }
             }
 
             let reach = self.options.near_field_factor * 2.0 * self.radius[i];
@@ -407,25 +486,35 @@ impl FormFactorMethod for Hemicube<'_> {
                         .sum()
                 };
                 let value = kernel * visible;
-                if out[j] > 0.0 {
+                if several && out[j] > 0.0 {
                     edge[j] *= value / out[j];
                 }
                 out[j] = value;
             }
 
             let mut row_sum = 0.0;
-            let mut largest = (0.0, 0.0);
-            for (f, e) in out.iter().zip(edge.iter()) {
+            let mut largest: Option<(usize, f64)> = None;
+            for (j, &f) in out.iter().enumerate() {
                 row_sum += f;
-                if *f > largest.0 {
-                    largest = (*f, *e);
+                if f > largest.map_or(0.0, |l| l.1) {
+                    largest = Some((j, f));
                 }
             }
+            let error = match largest {
+                None => 0.0,
+                Some((j, _)) if several => edge[j],
+                Some((j, f)) => {
+                    // The entry's boundary weight, rescaled with the entry.
+                    let (pixels, boundary) = self.pixel_and_edge_weight(&s, j as u32);
+                    if pixels > 0.0 {
+                        boundary * f / pixels
+                    } else {
+                        0.0
+                    }
+                }
+            };
             s.edge = edge;
-            RowEstimate {
-                error: largest.1,
-                row_sum,
-            }
+            RowEstimate { error, row_sum }
         })
     }
 }
@@ -468,7 +557,27 @@ impl Face {
         }
     }
 
-    /// Start of the face's pixels in the scratch buffers.
+    /// `(width, height)` in pixels.
+    fn size(self, res: usize) -> (usize, usize) {
+        if self == Face::Top {
+            (res, res)
+        } else {
+            (res, res / 2)
+        }
+    }
+
+    /// The [`outcode`] bits of the face's five frustum planes.
+    fn outside_mask(self) -> u32 {
+        match self {
+            Face::Top => 0b11111,
+            Face::PosX => 1 << 5 | 1 << 6 | 1 << 7 | 1 << 8 | 1 << 9,
+            Face::NegX => 1 << 9 | 1 << 10 | 1 << 11 | 1 << 12 | 1 << 13,
+            Face::PosY => 1 << 6 | 1 << 9 | 1 << 10 | 1 << 14 | 1 << 15,
+            Face::NegY => 1 << 5 | 1 << 9 | 1 << 11 | 1 << 16 | 1 << 17,
+        }
+    }
+
+    /// Start of the face's pixels in the scratch buffer.
     fn offset(self, res: usize) -> usize {
         let side = res * res / 2;
         match self {
@@ -479,6 +588,48 @@ impl Face {
             Face::NegY => res * res + 3 * side,
         }
     }
+}
+
+/// [`outcode`] bit: the point is not in front of the shooter's plane (`z <= 0`).
+const BEHIND: u32 = 1 << 18;
+
+/// Which frustum planes of the five faces a point in the shooter's frame is outside of (bit
+/// set: the plane's function is negative, or NaN). Each function is evaluated exactly as
+/// [`clip_to_frustum`] evaluates it in face coordinates (negation and commutation are exact),
+/// so a patch all of whose corners share a bit of [`Face::outside_mask`] is the one the
+/// clipper would reject, and one with no such bit set at any corner needs no clipping.
+fn outcode(p: DVec3, eps: f64) -> u32 {
+    let (x, y, z) = (p.x, p.y, p.z);
+    let tests = [
+        z - x,    // 0: top |u| <= w
+        z + x,    // 1
+        z - y,    // 2: top |v| <= w
+        z + y,    // 3
+        z - eps,  // 4: top near plane
+        x - y,    // 5: +x (u = y), -y (u = x)
+        x + y,    // 6: +x, +y (u = -x)
+        x - z,    // 7: +x v <= w
+        x - eps,  // 8: +x near plane
+        z,        // 9: sides' base plane v >= 0
+        y - x,    // 10: -x (u = -y), +y
+        -x - y,   // 11: -x, -y
+        -x - z,   // 12: -x v <= w
+        -x - eps, // 13: -x near plane
+        y - z,    // 14: +y v <= w
+        y - eps,  // 15: +y near plane
+        -y - z,   // 16: -y v <= w
+        -y - eps, // 17: -y near plane
+    ];
+    let mut code = 0;
+    for (k, t) in tests.iter().enumerate() {
+        if !(*t >= 0.0) {
+            code |= 1 << k;
+        }
+    }
+    if !(z > 0.0) {
+        code |= BEHIND;
+    }
+    code
 }
 
 /// Most vertices a quad can have after clipping by five planes.
@@ -502,10 +653,11 @@ impl SmallPoly {
 
 /// Clips a polygon in face coordinates to the face's frustum: `|u| <= w`, `-w <= v <= w` (top)
 /// or `0 <= v <= w` (sides: the base plane), and `w >= eps`. `None` if nothing is left.
+/// Polygons entirely outside one plane are rejected beforehand by their [`outcode`]s.
 ///
 /// Intersections are computed from the inside endpoint of an edge, so two polygons sharing an
 /// edge get bitwise the same clipped vertices and the fill rule keeps them gap-free.
-fn clip_to_frustum(pts: &[DVec3], face: Face, eps: f64) -> Option<SmallPoly> {
+fn clip_to_frustum(poly: &SmallPoly, face: Face, eps: f64) -> Option<SmallPoly> {
     let planes: [fn(DVec3, f64) -> f64; 5] = [
         |p, _| p.z - p.x,
         |p, _| p.z + p.x,
@@ -514,34 +666,7 @@ fn clip_to_frustum(pts: &[DVec3], face: Face, eps: f64) -> Option<SmallPoly> {
         |p, eps| p.z - eps,
     ];
     let side_bottom: fn(DVec3, f64) -> f64 = |p, _| p.y;
-    // Outcode rejection: all vertices outside one plane.
-    let mut all_inside = true;
-    for (k, plane) in planes.iter().enumerate() {
-        let f = if k == 3 && face != Face::Top {
-            side_bottom
-        } else {
-            *plane
-        };
-        let mut any_in = false;
-        for &p in pts {
-            if f(p, eps) >= 0.0 {
-                any_in = true;
-            } else {
-                all_inside = false;
-            }
-        }
-        if !any_in {
-            return None;
-        }
-    }
-    let mut cur = SmallPoly {
-        v: [DVec3::ZERO; MAX_CLIPPED],
-        len: pts.len(),
-    };
-    cur.v[..pts.len()].copy_from_slice(pts);
-    if all_inside {
-        return Some(cur);
-    }
+    let mut cur = *poly;
     for (k, plane) in planes.iter().enumerate() {
         let f = if k == 3 && face != Face::Top {
             side_bottom
@@ -586,12 +711,33 @@ struct DepthPlane {
     c: f64,
 }
 
-/// One face's slice of the item and depth buffers.
+/// One face's slice of the pixel buffer.
 struct Target<'a> {
-    depth: &'a mut [f64],
-    ids: &'a mut [u32],
+    pixels: &'a mut [u64],
     width: usize,
     height: usize,
+}
+
+/// A pixel of the z-buffered item buffer: the inverse depth as `f32` bits in the high half (a
+/// non-negative `f32` orders as its bits do), the receiver's id in the low half. The nearest
+/// surface is then the largest key, and a pixel seeing nothing is [`EMPTY`]. Exact ties of
+/// the rounded depth go to the larger id, deterministically.
+fn pixel_key(inverse_depth: f64, id: u32) -> u64 {
+    // max(0): rounding just outside the clip region must not turn the sign bit on; NaN -> 0.
+    let bits = (inverse_depth.max(0.0) as f32).to_bits();
+    (u64::from(bits) << 32) | u64::from(id)
+}
+
+/// An empty pixel: depth 0, id [`NOTHING`].
+const EMPTY: u64 = NOTHING as u64;
+
+/// `ceil(x)` clamped to `0..=max`, NaN to 0, without a libm call (the baseline x86-64 target
+/// has no rounding instruction).
+fn ceil_index(x: f64, max: usize) -> usize {
+    let x = x.max(0.0).min(max as f64);
+    let t = x as usize;
+    let t = if (t as f64) < x { t + 1 } else { t };
+    t.min(max)
 }
 
 /// Scan-converts a convex polygon (screen coordinates, either winding) at pixel centres with a
@@ -611,7 +757,7 @@ fn scan_convex(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
             (a.min(p.y), b.max(p.y))
         });
-    let row_start = |y: f64| ((y - 0.5).ceil().max(0.0) as usize).min(target.height);
+    let row_start = |y: f64| ceil_index(y - 0.5, target.height);
     let (r0, r1) = (row_start(ymin), row_start(ymax));
     if r0 >= r1 {
         return;
@@ -635,22 +781,18 @@ fn scan_convex(
         }
     }
     let w = target.width;
-    let col = |x: f64| ((x - 0.5).ceil().max(0.0) as usize).min(w);
     for r in r0..r1 {
         if lo[r] >= hi[r] || lo[r].is_nan() {
             continue;
         }
-        let (c0, c1) = (col(lo[r]), col(hi[r]));
+        let (c0, c1) = (ceil_index(lo[r] - 0.5, w), ceil_index(hi[r] - 0.5, w));
         let yc = r as f64 + 0.5;
         let row_base = plane.dy * yc + plane.c;
-        let depth = &mut target.depth[r * w + c0..r * w + c1];
-        let ids = &mut target.ids[r * w + c0..r * w + c1];
-        for (k, (z, item)) in depth.iter_mut().zip(ids.iter_mut()).enumerate() {
-            let inv = plane.dx * ((c0 + k) as f64 + 0.5) + row_base;
-            if inv > *z {
-                *z = inv;
-                *item = id;
-            }
+        let mut xc = c0 as f64 + 0.5;
+        for px in &mut target.pixels[r * w + c0..r * w + c1] {
+            let key = pixel_key(plane.dx * xc + row_base, id);
+            *px = (*px).max(key);
+            xc += 1.0;
         }
     }
 }
@@ -659,23 +801,21 @@ fn scan_convex(
 #[derive(Default)]
 struct Scratch {
     resolution: usize,
-    /// Inverse depth per pixel (0: nothing), all five faces back to back.
-    depth: Vec<f64>,
-    ids: Vec<u32>,
-    /// Mesh vertices in the shooter's frame, relative to the eye.
+    /// [`pixel_key`]s of all five faces back to back.
+    pixels: Vec<u64>,
+    /// Mesh vertices in the shooter's frame, relative to the eye, and their [`outcode`]s.
     local: Vec<DVec3>,
+    codes: Vec<u32>,
     span_lo: Vec<f64>,
     span_hi: Vec<f64>,
-    /// Boundary weight per receiver.
+    /// Boundary weight per receiver (several eye points only).
     edge: Vec<f64>,
 }
 
 impl Scratch {
     fn prepare(&mut self, res: usize, n: usize) {
         if self.resolution != res {
-            let pixels = 3 * res * res;
-            self.depth = vec![0.0; pixels];
-            self.ids = vec![NOTHING; pixels];
+            self.pixels = vec![EMPTY; 3 * res * res];
             self.span_lo = vec![0.0; res];
             self.span_hi = vec![0.0; res];
             self.resolution = res;
@@ -875,17 +1015,15 @@ mod tests {
         let count = |polys: &[&[DVec2]], lo: &mut [f64], hi: &mut [f64]| {
             let mut hits = vec![0u32; w * h];
             for (k, p) in polys.iter().enumerate() {
-                let mut depth = vec![0.0; w * h];
-                let mut ids = vec![NOTHING; w * h];
+                let mut pixels = vec![EMPTY; w * h];
                 let t = Target {
-                    depth: &mut depth,
-                    ids: &mut ids,
+                    pixels: &mut pixels,
                     width: w,
                     height: h,
                 };
                 scan_convex(p, &plane, k as u32, t, lo, hi);
-                for (hit, id) in hits.iter_mut().zip(&ids) {
-                    *hit += (*id != NOTHING) as u32;
+                for (hit, key) in hits.iter_mut().zip(&pixels) {
+                    *hit += (*key != EMPTY) as u32;
                 }
             }
             hits
