@@ -49,8 +49,18 @@ pub struct Throughput {
     pub occluded_fraction: f64,
 }
 
-/// A generated query: (ray, its origin point p, the patch of p, a point q, the patch of q).
-type Query = (Ray, DVec3, u32, DVec3, u32);
+/// A generated query: a form-factor-like ray from `p`, and a visibility pair `p`, `q`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Query {
+    /// From `p` (offset off its patch), cosine-distributed about the patch normal.
+    pub ray: Ray,
+    /// A uniform point on patch `patch_p`.
+    pub p: DVec3,
+    pub patch_p: u32,
+    /// A uniform point on patch `patch_q` (uniformly chosen, may equal `patch_p`).
+    pub q: DVec3,
+    pub patch_q: u32,
+}
 
 /// A uniform point on patch `i`: a fan triangle chosen by area, then a uniform point on it.
 fn point_on_patch(trace: &TraceMesh, i: u32, rng: &mut Pcg32) -> DVec3 {
@@ -99,8 +109,38 @@ pub fn measure_throughput(trace: &TraceMesh, rays: usize, seed: u64) -> Throughp
         return out;
     }
 
+    let queries = sample_queries(trace, rays, seed);
+
+    let time = |f: &(dyn Fn(&Query) -> bool + Sync)| {
+        let start = Instant::now();
+        let count: usize = queries
+            .par_chunks(CHUNK)
+            .map(|c| c.iter().filter(|q| f(q)).count())
+            .sum();
+        (rays as f64 / start.elapsed().as_secs_f64(), count)
+    };
+    // Warm-up: page in the nodes and spin up the pool.
+    time(&|q| bvh.any_hit(&q.ray, 0.0, f64::INFINITY));
+    let (rate, hits) = time(&|q| bvh.closest_hit(&q.ray, 0.0, f64::INFINITY).is_some());
+    out.closest_hit_per_s = rate;
+    out.hit_fraction = hits as f64 / rays as f64;
+    out.any_hit_per_s = time(&|q| bvh.any_hit(&q.ray, 0.0, f64::INFINITY)).0;
+    let (rate, visible) = time(&|q| trace.visible(q.p, q.patch_p, q.q, q.patch_q));
+    out.visible_per_s = rate;
+    out.occluded_fraction = 1.0 - visible as f64 / rays as f64;
+    out
+}
+
+/// The `rays` queries [`measure_throughput`] times (the same for any thread count); none for
+/// an empty mesh.
+pub fn sample_queries(trace: &TraceMesh, rays: usize, seed: u64) -> Vec<Query> {
+    let bvh = trace.bvh();
+    let n_patches = trace.patch_count() as u32;
+    if n_patches == 0 {
+        return Vec::new();
+    }
     let chunks = rays.div_ceil(CHUNK);
-    let queries: Vec<Query> = (0..chunks)
+    (0..chunks)
         .into_par_iter()
         .flat_map_iter(|c| {
             let mut rng = Pcg32::new(seed, c as u64);
@@ -118,30 +158,17 @@ pub fn measure_throughput(trace: &TraceMesh, rays: usize, seed: u64) -> Throughp
                     let ray = Ray::new(trace.offset_origin(p, n, dir), dir);
                     let j = rng.below(n_patches);
                     let q = point_on_patch(trace, j, &mut rng);
-                    (ray, p, i, q, j)
+                    Query {
+                        ray,
+                        p,
+                        patch_p: i,
+                        q,
+                        patch_q: j,
+                    }
                 })
                 .collect::<Vec<_>>()
         })
-        .collect();
-
-    let time = |f: &(dyn Fn(&Query) -> bool + Sync)| {
-        let start = Instant::now();
-        let count: usize = queries
-            .par_chunks(CHUNK)
-            .map(|c| c.iter().filter(|q| f(q)).count())
-            .sum();
-        (rays as f64 / start.elapsed().as_secs_f64(), count)
-    };
-    // Warm-up: page in the nodes and spin up the pool.
-    time(&|q| bvh.any_hit(&q.0, 0.0, f64::INFINITY));
-    let (rate, hits) = time(&|q| bvh.closest_hit(&q.0, 0.0, f64::INFINITY).is_some());
-    out.closest_hit_per_s = rate;
-    out.hit_fraction = hits as f64 / rays as f64;
-    out.any_hit_per_s = time(&|q| bvh.any_hit(&q.0, 0.0, f64::INFINITY)).0;
-    let (rate, visible) = time(&|q| trace.visible(q.1, q.2, q.3, q.4));
-    out.visible_per_s = rate;
-    out.occluded_fraction = 1.0 - visible as f64 / rays as f64;
-    out
+        .collect()
 }
 
 /// A Cornell-like box: five walls of a 5.5-unit cube open at `z = 5.5` (front faces inward),

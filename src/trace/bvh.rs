@@ -499,10 +499,26 @@ impl Bvh {
             let inner = mask & node.inner_mask as u32;
             if inner != 0 {
                 let t0 = t0.to_array();
-                let (ids, n) = sorted_by_entry(inner, &t0);
-                // Far first, so that the nearest is popped next.
-                for &c in ids[..n].iter().rev() {
-                    stack.push((node.child[c as usize], t0[c as usize]));
+                let first = inner.trailing_zeros() as usize;
+                let rest = inner & (inner - 1);
+                if rest == 0 {
+                    // One child (the common case): no sorting, and no push/pop round trip.
+                    stack.push((node.child[first], t0[first]));
+                } else if rest & (rest - 1) == 0 {
+                    let second = rest.trailing_zeros() as usize;
+                    let (near, far) = if t0[second] < t0[first] {
+                        (second, first)
+                    } else {
+                        (first, second)
+                    };
+                    stack.push((node.child[far], t0[far]));
+                    stack.push((node.child[near], t0[near]));
+                } else {
+                    let (ids, n) = sorted_by_entry(inner, &t0);
+                    // Far first, so that the nearest is popped next.
+                    for &c in ids[..n].iter().rev() {
+                        stack.push((node.child[c as usize], t0[c as usize]));
+                    }
                 }
             }
         }
@@ -522,7 +538,7 @@ impl Bvh {
         stack.push(0);
         while let Some(index) = stack.pop() {
             let node = &self.nodes[index as usize];
-            let (t0, mask) = r.hit_children(node, t_min4, t_max4);
+            let (_, mask) = r.hit_children(node, t_min4, t_max4);
             let mut leaves = mask & node.leaf_mask as u32;
             while leaves != 0 {
                 let c = leaves.trailing_zeros() as usize;
@@ -538,12 +554,13 @@ impl Bvh {
                     }
                 }
             }
-            let inner = mask & node.inner_mask as u32;
-            if inner != 0 {
-                let (ids, n) = sorted_by_entry(inner, &t0.to_array());
-                for &c in ids[..n].iter().rev() {
-                    stack.push(node.child[c as usize]);
-                }
+            // Any order finds an occluder; measured, nearest-first sorting cost more than it
+            // saved here.
+            let mut inner = mask & node.inner_mask as u32;
+            while inner != 0 {
+                let c = inner.trailing_zeros() as usize;
+                inner &= inner - 1;
+                stack.push(node.child[c]);
             }
         }
         false

@@ -21,7 +21,7 @@ use std::ops::Range;
 use glam::DVec3;
 use meshing::Mesh;
 
-pub use bench::{cornell_like_box, measure_throughput, Throughput};
+pub use bench::{cornell_like_box, measure_throughput, sample_queries, Query, Throughput};
 pub use bvh::{Aabb, Bvh, MAX_COORDINATE};
 pub use ray::{offset_ray_origin, Hit, Ray, OFFSET_ULPS};
 pub use triangle::{intersect_triangle, TriangleHit};
