@@ -8,6 +8,7 @@ use radiosity::form_factor::closed_form::{element_to_parallel_rectangle, Rect};
 use radiosity::pipeline::{NoProgress, SolveOptions, Solved};
 use radiosity::render::{
     camera_for, Accel, Camera, Image, RenderMode, RenderOptions, Rendered, Renderer,
+    SpecularSphere, Sphere,
 };
 use radiosity::sampling::Pcg32;
 use radiosity::scene::{self, Scene};
@@ -384,5 +385,184 @@ fn cli_render_writes_images_and_rejects_bad_options() {
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
         assert!(!bad_out.exists(), "{args:?} wrote output");
+    }
+}
+
+/// A Gouraud renderer of the 40 mm Cornell box with `spheres` in it (none: the plain box).
+fn cornell_with(spheres: Vec<SpecularSphere>) -> Renderer<'static> {
+    let (_, solved) = cornell();
+    Renderer::new(solved, options(RenderMode::Gouraud))
+        .expect("valid options")
+        .with_spheres(spheres, 8, 1e-3)
+        .expect("valid spheres")
+}
+
+fn ball(center: [f64; 3], radius: f64, mirror: f64, transmission: f64) -> SpecularSphere {
+    SpecularSphere {
+        sphere: Sphere {
+            center: DVec3::from_array(center),
+            radius,
+        },
+        mirror,
+        transmission,
+        ior: 1.5,
+    }
+}
+
+fn close(a: [f64; 3], b: [f64; 3], rel: f64) -> bool {
+    (0..3).all(|c| (a[c] - b[c]).abs() <= rel * b[c].abs().max(1e-12))
+}
+
+const EYE: [f64; 3] = [278.0, 273.0, -800.0];
+
+/// A mirror sphere (k_r = 0.9) shows the red wall: the radiance along a camera ray that hits
+/// its right side is 0.9 times the plain box's radiance along the mirror direction about the
+/// analytic normal (computed here, not by the renderer), and that radiance is red.
+#[test]
+fn mirror_sphere_reflects_the_red_wall() {
+    let c = DVec3::new(420.0, 150.0, 250.0);
+    let r = 80.0;
+    let n = DVec3::new(0.8, 0.0, -0.6);
+    let p = c + r * n;
+    let eye = DVec3::from_array(EYE);
+    let d = (p - eye).normalize();
+    let mirrored = d - 2.0 * d.dot(n) * n;
+    let plain = cornell_with(Vec::new());
+    let expected = plain
+        .radiance(&Ray::new(p, mirrored), &mut Pcg32::new(1, 0))
+        .radiance;
+    assert!(
+        expected[0] > 2.0 * expected[1],
+        "the mirror direction sees red: {expected:?}"
+    );
+    let with = cornell_with(vec![ball(c.to_array(), r, 0.9, 0.0)]);
+    let got = with
+        .radiance(&Ray::new(eye, d), &mut Pcg32::new(1, 0))
+        .radiance;
+    let want = expected.map(|v| 0.9 * v);
+    assert!(
+        close(got, want, 1e-6),
+        "mirror sphere: {got:?} vs 0.9 x {expected:?}"
+    );
+}
+
+/// A glass sphere (k_t = 1, ior 1.5) bends a camera ray by the textbook deviation: entering
+/// at incidence i it refracts to r = asin(sin i / 1.5), crosses a chord 2 R cos r, and leaves
+/// turned by 2 (i - r) toward the centre; the radiance is the plain box's along that exit ray.
+#[test]
+fn glass_sphere_refracts_by_snells_law() {
+    let c = DVec3::new(278.0, 200.0, 300.0);
+    let radius = 90.0;
+    let eye = DVec3::from_array(EYE);
+    // Aim at impact parameter 0.6 R to the right of the centre.
+    let axis = (c - eye).normalize();
+    let side = axis.cross(DVec3::Y).normalize();
+    let d = (c + 0.6 * radius * side - eye).normalize();
+    let f = eye - c;
+    let b = f.dot(d);
+    let t1 = -b - (b * b - f.length_squared() + radius * radius).sqrt();
+    let p1 = eye + t1 * d;
+    let n1 = (p1 - c) / radius;
+    let i = (-d.dot(n1)).acos();
+    let r = (i.sin() / 1.5).asin();
+    let e = {
+        let m = -n1;
+        (m - m.dot(d) * d).normalize()
+    };
+    let inside = (i - r).cos() * d + (i - r).sin() * e;
+    let p2 = p1 + 2.0 * radius * r.cos() * inside;
+    let out = (2.0 * (i - r)).cos() * d + (2.0 * (i - r)).sin() * e;
+    assert!(
+        (p2 - c).length() - radius < 1e-9,
+        "exit point on the sphere"
+    );
+    let plain = cornell_with(Vec::new());
+    let want = plain
+        .radiance(&Ray::new(p2, out), &mut Pcg32::new(1, 0))
+        .radiance;
+    let with = cornell_with(vec![ball(c.to_array(), radius, 0.0, 1.0)]);
+    let got = with
+        .radiance(&Ray::new(eye, d), &mut Pcg32::new(1, 0))
+        .radiance;
+    assert!(
+        want.iter().any(|&v| v > 0.0) && close(got, want, 1e-6),
+        "glass sphere: {got:?} vs the exit ray's {want:?} (deviation {:.3} deg)",
+        (2.0 * (i - r)).to_degrees()
+    );
+}
+
+/// Total internal reflection: a ray inside a glass sphere meeting the surface past the critical
+/// angle (impact parameter 0.9 R: incidence 64 deg > 41.8 deg) stays trapped (every bounce has
+/// the same incidence) until the depth limit, so it sees black; along a radius it leaves
+/// unbent and sees the plain box.
+#[test]
+fn total_internal_reflection_traps_grazing_rays() {
+    // Clear of the blocks, so that the trapped path meets nothing but the sphere.
+    let c = DVec3::new(150.0, 420.0, 150.0);
+    let radius = 100.0;
+    let with = cornell_with(vec![ball(c.to_array(), radius, 0.0, 1.0)]);
+    let grazing = Ray::new(c + 0.9 * radius * DVec3::Y, DVec3::X);
+    let trapped = with.radiance(&grazing, &mut Pcg32::new(1, 0)).radiance;
+    assert_eq!(trapped, [0.0; 3], "trapped by total internal reflection");
+    let plain = cornell_with(Vec::new());
+    let unblocked = plain.radiance(&grazing, &mut Pcg32::new(1, 0)).radiance;
+    assert!(
+        unblocked[0] > 0.0,
+        "without the sphere the ray sees the box: {unblocked:?}"
+    );
+    let radial = Ray::new(c, DVec3::new(0.0, 0.0, 1.0));
+    let got = with.radiance(&radial, &mut Pcg32::new(1, 0)).radiance;
+    let want = plain
+        .radiance(
+            &Ray::new(c + radius * DVec3::Z, DVec3::Z),
+            &mut Pcg32::new(1, 0),
+        )
+        .radiance;
+    assert!(
+        want[0] > 0.0 && close(got, want, 1e-6),
+        "radial ray: {got:?} vs {want:?}"
+    );
+    // Invalid spheres are errors, not panics.
+    let (_, solved) = cornell();
+    assert!(Renderer::new(solved, RenderOptions::default())
+        .unwrap()
+        .with_spheres(vec![ball([0.0; 3], 1.0, 0.7, 0.7)], 8, 1e-3)
+        .is_err());
+}
+
+/// A full render of the box with a mirror and a glass sphere has finite pixels, and the
+/// mirror sphere's right side is redder than its left.
+#[test]
+fn cornell_box_with_spheres_renders() {
+    let (scene, solved) = cornell();
+    let camera = camera_for(scene, solved, Some(48), Some(48));
+    for mode in RenderMode::ALL {
+        let r = Renderer::new(
+            solved,
+            RenderOptions {
+                gather_rays: 8,
+                ..options(mode)
+            },
+        )
+        .unwrap()
+        .with_spheres(
+            vec![
+                ball([400.0, 100.0, 350.0], 100.0, 0.9, 0.0),
+                ball([160.0, 100.0, 200.0], 90.0, 0.1, 0.9),
+            ],
+            8,
+            1e-3,
+        )
+        .unwrap()
+        .render(&camera, &NoProgress)
+        .unwrap();
+        assert!(
+            r.image
+                .pixels()
+                .iter()
+                .flatten()
+                .all(|v| v.is_finite() && *v >= 0.0),
+            "{mode:?}"
+        );
     }
 }

@@ -177,7 +177,12 @@ impl Grid {
     /// Visits the cells `ray` crosses within `[t_min, t_max]` in order, calling `visit(items,
     /// t_exit)` until it returns true.
     fn walk(&self, ray: &Ray, t_min: f64, t_max: f64, mut visit: impl FnMut(&[u32], f64) -> bool) {
-        if self.items.is_empty() || !(t_min < t_max) || !ray.dir.is_finite() {
+        if self.items.is_empty()
+            || t_min >= t_max
+            || t_min.is_nan()
+            || t_max.is_nan()
+            || !ray.dir.is_finite()
+        {
             return;
         }
         // Clip to the grid box (slab test).
@@ -188,7 +193,7 @@ impl Grid {
         let far = t0s.max(t1s);
         let enter = near.max_element().max(t_min);
         let exit = far.min_element().min(t_max);
-        if !(enter <= exit) {
+        if enter > exit || enter.is_nan() || exit.is_nan() {
             return;
         }
         let p = ray.at(enter);

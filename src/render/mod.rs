@@ -27,11 +27,15 @@ pub mod gather;
 pub mod gouraud;
 pub mod grid;
 pub mod image;
+pub mod sphere;
+pub mod whitted;
 
 pub use camera::Camera;
 pub use gouraud::SurfacePoint;
 pub use grid::Grid;
 pub use image::{Image, PfmError};
+pub use sphere::{sphereflake, Sphere};
+pub use whitted::{SpecularError, SpecularSphere};
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -377,6 +381,9 @@ pub struct Renderer<'a> {
     trace: Tracer,
     emitters: Vec<Emitter>,
     options: RenderOptions,
+    spheres: Vec<SpecularSphere>,
+    max_depth: u32,
+    min_weight: f64,
 }
 
 impl<'a> Renderer<'a> {
@@ -391,7 +398,30 @@ impl<'a> Renderer<'a> {
             trace: Tracer::new(&solved.mesh, options.accel),
             emitters: Emitter::all(solved),
             options,
+            spheres: Vec::new(),
+            max_depth: whitted::MAX_DEPTH,
+            min_weight: whitted::MIN_WEIGHT,
         })
+    }
+
+    /// Adds specular spheres seen by the camera ([`whitted`]), with the ray tree's depth and
+    /// weight cutoff.
+    ///
+    /// # Errors
+    /// [`SpecularError`] for an invalid sphere.
+    pub fn with_spheres(
+        mut self,
+        spheres: Vec<SpecularSphere>,
+        max_depth: u32,
+        min_weight: f64,
+    ) -> Result<Renderer<'a>, SpecularError> {
+        for (i, s) in spheres.iter().enumerate() {
+            s.check(i)?;
+        }
+        self.spheres = spheres;
+        self.max_depth = max_depth;
+        self.min_weight = min_weight;
+        Ok(self)
     }
 
     /// The ray queries the renderer uses.
@@ -401,7 +431,43 @@ impl<'a> Renderer<'a> {
 
     /// The radiance arriving along `ray` (from its first hit; 0 when it leaves the scene).
     pub fn radiance(&self, ray: &Ray, rng: &mut Pcg32) -> Sample {
-        let Some(hit) = self.trace.closest_hit(ray, 0.0, f64::INFINITY) else {
+        self.trace_tree(ray, rng, None, 0, 1.0)
+    }
+
+    /// The radiance along `ray` at ray-tree `depth` with branch `weight`; `from` is the
+    /// sphere the ray leaves and whether it travels inside it.
+    fn trace_tree(
+        &self,
+        ray: &Ray,
+        rng: &mut Pcg32,
+        from: Option<(usize, bool)>,
+        depth: u32,
+        weight: f64,
+    ) -> Sample {
+        let hit = self.trace.closest_hit(ray, 0.0, f64::INFINITY);
+        let t_mesh = hit.map_or(f64::INFINITY, |h| h.t);
+        let mut nearest: Option<(usize, f64)> = None;
+        for (k, s) in self.spheres.iter().enumerate() {
+            let limit = nearest.map_or(t_mesh, |n| n.1);
+            let t = match from {
+                // Leaving a convex sphere from outside: it cannot be hit again.
+                Some((j, false)) if j == k => None,
+                // Inside it: the far root is the exit (the near one is where the ray starts).
+                Some((j, true)) if j == k => s
+                    .sphere
+                    .roots(ray)
+                    .map(|r| r.1)
+                    .filter(|&t| t > 0.0 && t < limit),
+                _ => s.sphere.intersect(ray, 0.0, limit),
+            };
+            if let Some(t) = t {
+                nearest = Some((k, t));
+            }
+        }
+        if let Some((k, t)) = nearest {
+            return self.specular(ray, k, t, rng, depth, weight);
+        }
+        let Some(hit) = hit else {
             return Sample::default();
         };
         let sp = SurfacePoint::of_hit(self.solved, &self.trace, &hit);
@@ -424,6 +490,60 @@ impl<'a> Renderer<'a> {
                 rng,
             ),
         }
+    }
+
+    /// The ray tree's branches at a hit on sphere `k` at `t`.
+    fn specular(
+        &self,
+        ray: &Ray,
+        k: usize,
+        t: f64,
+        rng: &mut Pcg32,
+        depth: u32,
+        weight: f64,
+    ) -> Sample {
+        let mut out = Sample::default();
+        if depth >= self.max_depth {
+            return out;
+        }
+        let s = &self.spheres[k];
+        let p = ray.at(t);
+        let n_out = s.sphere.normal(p);
+        let entering = ray.dir.dot(n_out) < 0.0;
+        let n = if entering { n_out } else { -n_out };
+        let eta = if entering { 1.0 / s.ior } else { s.ior };
+        let reflected = whitted::reflect(ray.dir, n);
+        // (coefficient, direction, travels inside sphere k afterwards)
+        let mut branches = Vec::with_capacity(2);
+        match whitted::refract(ray.dir, n, eta) {
+            Some(dir) => {
+                branches.push((s.mirror, reflected, !entering));
+                branches.push((s.transmission, dir, entering));
+            }
+            // Total internal reflection: the transmitted share is reflected as well.
+            None => branches.push((s.mirror + s.transmission, reflected, !entering)),
+        }
+        let scale = s.sphere.center.abs().max_element() + s.sphere.radius;
+        for (coef, dir, inside) in branches {
+            if coef <= 0.0 || weight * coef < self.min_weight {
+                continue;
+            }
+            let origin = crate::trace::offset_ray_origin(p, n_out, dir, scale);
+            let sub = self.trace_tree(
+                &Ray::new(origin, dir),
+                rng,
+                Some((k, inside)),
+                depth + 1,
+                weight * coef,
+            );
+            for c in 0..3 {
+                out.radiance[c] += coef * sub.radiance[c];
+                out.variance[c] += coef * coef * sub.variance[c];
+            }
+            out.shadow_rays += sub.shadow_rays;
+            out.gather_rays += sub.gather_rays;
+        }
+        out
     }
 
     /// One pixel: the mean of `spp` samples, its standard error, and the rays cast.

@@ -1,0 +1,164 @@
+//! Specular spheres over the radiosity solution: the second pass of a two-pass method
+//! (Wallace, Cohen & Greenberg 1987) with Whitted's (1980) ray tree.
+//!
+//! At a hit on a sphere with mirror coefficient `k_r` and transmission `k_t` (`k_r + k_t <= 1`,
+//! no diffuse part): `L = k_r L(reflected) + k_t L(refracted)`, the reflected direction
+//! `d - 2 (d.n) n`, the refracted one by Snell's law `eta_1 sin(theta_1) = eta_2 sin(theta_2)`
+//! (`ior` inside, 1 outside); past the critical angle (total internal reflection) the
+//! transmitted share is reflected too. The tree stops at `max_depth` specular bounces or when a
+//! branch's weight (the product of coefficients along it) falls below `min_weight`; a stopped
+//! branch contributes 0 (a bias below `min_weight` times the radiance it would have seen).
+//! Diffuse surfaces are shaded by the render mode (patches, Gouraud or gather).
+//!
+//! Scope: the spheres are not part of the radiosity pass (they neither occlude nor reflect
+//! light there, nor in the gather's shadow and gather rays); they only change what the camera
+//! sees. Spheres are tested one by one (no acceleration structure for them).
+//!
+//! | parameter | meaning | default |
+//! |---|---|---|
+//! | `mirror` (`k_r`) | share of radiance reflected | — |
+//! | `transmission` (`k_t`) | share refracted | — |
+//! | `ior` | index of refraction inside | 1.5 |
+//! | `max_depth` | specular bounces along a path | [`MAX_DEPTH`] |
+//! | `min_weight` | weight below which a branch stops | [`MIN_WEIGHT`] |
+
+use glam::DVec3;
+
+use super::sphere::Sphere;
+
+/// Default ray-tree depth.
+pub const MAX_DEPTH: u32 = 8;
+/// Default weight cutoff.
+pub const MIN_WEIGHT: f64 = 1e-3;
+
+/// A purely specular sphere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpecularSphere {
+    pub sphere: Sphere,
+    /// `k_r`.
+    pub mirror: f64,
+    /// `k_t`.
+    pub transmission: f64,
+    pub ior: f64,
+}
+
+/// Why a specular sphere is invalid.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SpecularError {
+    #[error("sphere {index}: radius {radius} must be finite and > 0, centre finite")]
+    Geometry { index: usize, radius: f64 },
+    #[error("sphere {index}: mirror {mirror} and transmission {transmission} must be >= 0 with a sum <= 1")]
+    Coefficients {
+        index: usize,
+        mirror: f64,
+        transmission: f64,
+    },
+    #[error("sphere {index}: ior {ior} must be finite and >= 1")]
+    Ior { index: usize, ior: f64 },
+}
+
+impl SpecularSphere {
+    /// Checks the sphere as the `index`-th of a list.
+    ///
+    /// # Errors
+    /// [`SpecularError`] naming the value at fault.
+    pub fn check(&self, index: usize) -> Result<(), SpecularError> {
+        let s = &self.sphere;
+        if !(s.center.is_finite() && s.radius.is_finite() && s.radius > 0.0) {
+            return Err(SpecularError::Geometry {
+                index,
+                radius: s.radius,
+            });
+        }
+        let (kr, kt) = (self.mirror, self.transmission);
+        if !(kr >= 0.0 && kt >= 0.0 && kr + kt <= 1.0) {
+            return Err(SpecularError::Coefficients {
+                index,
+                mirror: kr,
+                transmission: kt,
+            });
+        }
+        if !(self.ior.is_finite() && self.ior >= 1.0) {
+            return Err(SpecularError::Ior {
+                index,
+                ior: self.ior,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The mirror direction of unit `d` about unit normal `n`.
+pub fn reflect(d: DVec3, n: DVec3) -> DVec3 {
+    d - 2.0 * d.dot(n) * n
+}
+
+/// The refracted direction of unit `d` through a surface with unit normal `n` facing the
+/// incoming side (`d.n < 0`), `eta = eta_incident / eta_transmitted`; None past the critical
+/// angle (total internal reflection). Exact to a few ulp.
+pub fn refract(d: DVec3, n: DVec3, eta: f64) -> Option<DVec3> {
+    let cos_i = -d.dot(n);
+    let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
+    if sin2_t > 1.0 {
+        return None;
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    Some((eta * d + (eta * cos_i - cos_t) * n).normalize())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn snell_and_total_internal_reflection() {
+        let n = DVec3::Z;
+        for deg in [0.0f64, 10.0, 30.0, 60.0, 89.0] {
+            let a = deg.to_radians();
+            let d = DVec3::new(a.sin(), 0.0, -a.cos());
+            let t = refract(d, n, 1.0 / 1.5).expect("air to glass never reflects totally");
+            let sin_t = t.x;
+            assert!((a.sin() - 1.5 * sin_t).abs() < 1e-14, "Snell at {deg} deg");
+            assert!(t.z < 0.0 && (t.length() - 1.0).abs() < 1e-14);
+            let r = reflect(d, n);
+            assert!((r - DVec3::new(d.x, 0.0, -d.z)).length() < 1e-15);
+        }
+        // Glass to air: critical angle asin(1/1.5) = 41.81 deg.
+        let crit = (1.0f64 / 1.5).asin().to_degrees();
+        let at = |deg: f64| {
+            let a = deg.to_radians();
+            refract(DVec3::new(a.sin(), 0.0, -a.cos()), n, 1.5)
+        };
+        assert!(at(crit - 0.01).is_some());
+        assert!(
+            at(crit + 0.01).is_none(),
+            "total internal reflection past {crit} deg"
+        );
+    }
+
+    #[test]
+    fn coefficients_are_checked() {
+        let s = |mirror, transmission, ior| SpecularSphere {
+            sphere: Sphere {
+                center: DVec3::ZERO,
+                radius: 1.0,
+            },
+            mirror,
+            transmission,
+            ior,
+        };
+        assert_eq!(s(0.5, 0.5, 1.5).check(0), Ok(()));
+        assert!(matches!(
+            s(0.6, 0.5, 1.5).check(3),
+            Err(SpecularError::Coefficients { index: 3, .. })
+        ));
+        assert!(matches!(
+            s(0.0, 1.0, 0.9).check(0),
+            Err(SpecularError::Ior { .. })
+        ));
+        assert!(matches!(
+            s(-0.1, 0.0, 1.5).check(0),
+            Err(SpecularError::Coefficients { .. })
+        ));
+    }
+}
