@@ -217,6 +217,80 @@ struct ImageArgs {
     /// Also time primary and shadow rays per second with the BVH and with the grid.
     #[arg(long)]
     ray_bench: bool,
+    /// A specular sphere "x,y,z,radius,mirror,transmission[,ior]" seen by the camera (not by
+    /// the radiosity pass; see radiosity::render::whitted); repeatable.
+    #[arg(long = "sphere", value_parser = parse_sphere)]
+    spheres: Vec<render::SpecularSphere>,
+    /// A mirror sphereflake "x,y,z,radius,level,mirror" standing on +y (7381 spheres at level 4).
+    #[arg(long, value_parser = parse_sphereflake)]
+    sphereflake: Option<Flake>,
+    /// Ray-tree depth: specular bounces along a path.
+    #[arg(long, default_value_t = render::whitted::MAX_DEPTH)]
+    max_depth: u32,
+}
+
+/// Parses "x,y,z,radius,mirror,transmission[,ior]".
+fn parse_sphere(s: &str) -> std::result::Result<render::SpecularSphere, String> {
+    let v = parse_numbers(s)?;
+    if !(6..=7).contains(&v.len()) {
+        return Err(format!(
+            "expected x,y,z,radius,mirror,transmission[,ior], got {} numbers",
+            v.len()
+        ));
+    }
+    let sphere = render::SpecularSphere {
+        sphere: render::Sphere {
+            center: glam::DVec3::new(v[0], v[1], v[2]),
+            radius: v[3],
+        },
+        mirror: v[4],
+        transmission: v[5],
+        ior: v.get(6).copied().unwrap_or(1.5),
+    };
+    sphere.check(0).map_err(|e| e.to_string())?;
+    Ok(sphere)
+}
+
+/// The spheres of a `--sphereflake`.
+#[derive(Clone, Debug)]
+struct Flake(Vec<render::SpecularSphere>);
+
+/// Parses "x,y,z,radius,level,mirror" into the sphereflake's spheres.
+fn parse_sphereflake(s: &str) -> std::result::Result<Flake, String> {
+    let v = parse_numbers(s)?;
+    if v.len() != 6 || !(0.0..=6.0).contains(&v[4]) || v[4].fract() != 0.0 {
+        return Err("expected x,y,z,radius,level,mirror with level an integer in 0..=6".into());
+    }
+    let flake = render::sphereflake(
+        glam::DVec3::new(v[0], v[1], v[2]),
+        v[3],
+        glam::DVec3::Y,
+        v[4] as u32,
+    );
+    flake
+        .into_iter()
+        .enumerate()
+        .map(|(i, sphere)| {
+            let s = render::SpecularSphere {
+                sphere,
+                mirror: v[5],
+                transmission: 0.0,
+                ior: 1.5,
+            };
+            s.check(i).map(|()| s).map_err(|e| e.to_string())
+        })
+        .collect::<std::result::Result<_, _>>()
+        .map(Flake)
+}
+
+fn parse_numbers(s: &str) -> std::result::Result<Vec<f64>, String> {
+    s.split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{x}` is not a number"))
+        })
+        .collect()
 }
 
 impl ImageArgs {
@@ -232,6 +306,9 @@ impl ImageArgs {
             shadow_rays: 4,
             exposure: None,
             ray_bench: false,
+            spheres: Vec::new(),
+            sphereflake: None,
+            max_depth: render::whitted::MAX_DEPTH,
         }
     }
 
@@ -412,7 +489,12 @@ fn run_render(
     progress: &dyn Progress,
     written: &mut Vec<PathBuf>,
 ) -> Result<String> {
-    let rendered = render::render(scene, solved, options, image.width, image.height, progress)
+    let camera = render::camera_for(scene, solved, image.width, image.height);
+    let mut spheres = image.spheres.clone();
+    spheres.extend(image.sphereflake.iter().flat_map(|f| f.0.iter().copied()));
+    let rendered = render::Renderer::new(solved, *options)?
+        .with_spheres(spheres, image.max_depth, render::whitted::MIN_WEIGHT)?
+        .render(&camera, progress)
         .with_context(|| format!("rendering scene '{}'", scene.name))?;
     let exposure = image
         .exposure

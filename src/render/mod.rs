@@ -382,6 +382,7 @@ pub struct Renderer<'a> {
     emitters: Vec<Emitter>,
     options: RenderOptions,
     spheres: Vec<SpecularSphere>,
+    sphere_bvh: sphere::SphereBvh,
     max_depth: u32,
     min_weight: f64,
 }
@@ -399,6 +400,7 @@ impl<'a> Renderer<'a> {
             emitters: Emitter::all(solved),
             options,
             spheres: Vec::new(),
+            sphere_bvh: sphere::SphereBvh::default(),
             max_depth: whitted::MAX_DEPTH,
             min_weight: whitted::MIN_WEIGHT,
         })
@@ -418,6 +420,8 @@ impl<'a> Renderer<'a> {
         for (i, s) in spheres.iter().enumerate() {
             s.check(i)?;
         }
+        let geometry: Vec<Sphere> = spheres.iter().map(|s| s.sphere).collect();
+        self.sphere_bvh = sphere::SphereBvh::build(&geometry);
         self.spheres = spheres;
         self.max_depth = max_depth;
         self.min_weight = min_weight;
@@ -446,10 +450,9 @@ impl<'a> Renderer<'a> {
     ) -> Sample {
         let hit = self.trace.closest_hit(ray, 0.0, f64::INFINITY);
         let t_mesh = hit.map_or(f64::INFINITY, |h| h.t);
-        let mut nearest: Option<(usize, f64)> = None;
-        for (k, s) in self.spheres.iter().enumerate() {
-            let limit = nearest.map_or(t_mesh, |n| n.1);
-            let t = match from {
+        let nearest = self.sphere_bvh.closest(ray, t_mesh, |k, limit| {
+            let s = &self.spheres[k];
+            match from {
                 // Leaving a convex sphere from outside: it cannot be hit again.
                 Some((j, false)) if j == k => None,
                 // Inside it: the far root is the exit (the near one is where the ray starts).
@@ -459,11 +462,8 @@ impl<'a> Renderer<'a> {
                     .map(|r| r.1)
                     .filter(|&t| t > 0.0 && t < limit),
                 _ => s.sphere.intersect(ray, 0.0, limit),
-            };
-            if let Some(t) = t {
-                nearest = Some((k, t));
             }
-        }
+        });
         if let Some((k, t)) = nearest {
             return self.specular(ray, k, t, rng, depth, weight);
         }

@@ -85,6 +85,122 @@ fn grow(center: DVec3, radius: f64, axis: DVec3, level: u32, out: &mut Vec<Spher
     }
 }
 
+/// A bounding volume hierarchy over spheres (median splits on the longest axis of the centres,
+/// up to [`LEAF_SIZE`] spheres per leaf): closest-hit queries in `O(log n)` for sphereflakes.
+#[derive(Clone, Debug, Default)]
+pub struct SphereBvh {
+    nodes: Vec<SphereNode>,
+    /// Sphere indices, leaf by leaf.
+    order: Vec<u32>,
+}
+
+/// Spheres per leaf at most.
+pub const LEAF_SIZE: usize = 4;
+
+#[derive(Clone, Copy, Debug)]
+struct SphereNode {
+    lo: DVec3,
+    hi: DVec3,
+    /// Leaf: `order[start..start + count]`; inner (count 0): children `self + 1` and `start`.
+    start: u32,
+    count: u32,
+}
+
+impl SphereBvh {
+    /// Builds the hierarchy over `spheres` (indices refer to that slice).
+    pub fn build(spheres: &[Sphere]) -> SphereBvh {
+        let mut bvh = SphereBvh {
+            nodes: Vec::with_capacity(2 * spheres.len() / LEAF_SIZE + 1),
+            order: (0..spheres.len() as u32).collect(),
+        };
+        if !spheres.is_empty() {
+            let n = spheres.len();
+            bvh.split(spheres, 0, n);
+        }
+        bvh
+    }
+
+    fn split(&mut self, spheres: &[Sphere], start: usize, end: usize) -> usize {
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        let (mut clo, mut chi) = (lo, hi);
+        for &k in &self.order[start..end] {
+            let s = &spheres[k as usize];
+            lo = lo.min(s.center - DVec3::splat(s.radius));
+            hi = hi.max(s.center + DVec3::splat(s.radius));
+            clo = clo.min(s.center);
+            chi = chi.max(s.center);
+        }
+        let at = self.nodes.len();
+        self.nodes.push(SphereNode {
+            lo,
+            hi,
+            start: start as u32,
+            count: (end - start) as u32,
+        });
+        if end - start <= LEAF_SIZE {
+            return at;
+        }
+        let e = chi - clo;
+        let axis = if e.x >= e.y && e.x >= e.z {
+            0
+        } else if e.y >= e.z {
+            1
+        } else {
+            2
+        };
+        let mid = (start + end) / 2;
+        self.order[start..end].select_nth_unstable_by(mid - start, |a, b| {
+            spheres[*a as usize].center[axis].total_cmp(&spheres[*b as usize].center[axis])
+        });
+        self.split(spheres, start, mid);
+        let right = self.split(spheres, mid, end);
+        self.nodes[at].start = right as u32;
+        self.nodes[at].count = 0;
+        at
+    }
+
+    /// The nearest `(sphere, t)` with `t < t_max`, where `hit(k, limit)` gives sphere `k`'s
+    /// accepted ray parameter below `limit` (the caller decides which roots count).
+    pub fn closest(
+        &self,
+        ray: &Ray,
+        t_max: f64,
+        mut hit: impl FnMut(usize, f64) -> Option<f64>,
+    ) -> Option<(usize, f64)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let inv = DVec3::ONE / ray.dir;
+        let mut best: Option<(usize, f64)> = None;
+        let mut stack = vec![0usize];
+        while let Some(i) = stack.pop() {
+            let node = self.nodes[i];
+            let limit = best.map_or(t_max, |b| b.1);
+            let t0 = (node.lo - ray.origin) * inv;
+            let t1 = (node.hi - ray.origin) * inv;
+            let near = t0.min(t1).max_element();
+            let far = t0.max(t1).min_element();
+            // NaN (a zero direction component on a slab face) is treated as overlap.
+            if near > far.min(limit) || far < 0.0 {
+                continue;
+            }
+            if node.count > 0 {
+                let leaf = &self.order[node.start as usize..(node.start + node.count) as usize];
+                for &k in leaf {
+                    let limit = best.map_or(t_max, |b| b.1);
+                    if let Some(t) = hit(k as usize, limit) {
+                        best = Some((k as usize, t));
+                    }
+                }
+            } else {
+                stack.push(node.start as usize);
+                stack.push(i + 1);
+            }
+        }
+        best
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -110,6 +226,34 @@ mod tests {
         assert!(s
             .roots(&Ray::new(DVec3::new(1.5, 0.0, 0.0), DVec3::Z))
             .is_none());
+    }
+
+    #[test]
+    fn sphere_bvh_finds_the_brute_force_nearest_hit() {
+        let flake = sphereflake(DVec3::ZERO, 1.0, DVec3::Z, 2);
+        let bvh = SphereBvh::build(&flake);
+        let mut hits = 0;
+        for k in 0..3000 {
+            let mut r = crate::sampling::Pcg32::new(9, k);
+            let mut u = || 2.0 * r.next_f64() - 1.0;
+            let o = DVec3::new(u(), u(), u()) * 4.0;
+            let d = DVec3::new(u(), u(), u());
+            if d.length() < 1e-3 {
+                continue;
+            }
+            let ray = Ray::new(o, d.normalize());
+            let brute = flake
+                .iter()
+                .enumerate()
+                .filter_map(|(i, s)| s.intersect(&ray, 0.0, f64::INFINITY).map(|t| (i, t)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let fast = bvh.closest(&ray, f64::INFINITY, |i, limit| {
+                flake[i].intersect(&ray, 0.0, limit)
+            });
+            assert_eq!(brute, fast, "ray {k}");
+            hits += usize::from(brute.is_some());
+        }
+        assert!(hits > 100, "only {hits} hits");
     }
 
     #[test]
