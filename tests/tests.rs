@@ -25,3 +25,5 @@ mod export;
 mod cli;
 // Rendering: final gather against the closed form, Gouraud against gather, every mode, files.
 mod render;
+// Convergence studies on analytic cases: outputs written, orders in their bands.
+mod study;

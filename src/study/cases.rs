@@ -147,6 +147,8 @@ pub fn levels(case: CaseId, quick: bool) -> Vec<usize> {
         (CaseId::Sphere, false) => vec![4, 8, 12, 16],
         (CaseId::Sphere, true) => vec![4, 8],
         (CaseId::Occluded, true) => vec![2, 4, 8],
+        // Level 32 for the hemicube only (see `study::grid`).
+        (CaseId::Parallel, true) => vec![2, 4, 8, 16, 32],
         (_, false) => vec![4, 8, 16, 32],
         (_, true) => vec![2, 4, 8, 16],
     }

@@ -172,10 +172,12 @@ pub fn grid(case: CaseId, quick: bool) -> (Vec<(MethodConfig, usize)>, Vec<Solve
                 (true, true) => &[64],
             };
             methods.extend(res.iter().map(|&r| (M::hemicube(r), all)));
-            let exact: &[usize] = match (quick, sphere) {
-                (false, _) => &rays,
-                (true, false) => &[1024],
-                (true, true) => &[],
+            // With exact emitter entries the single-bounce plates do not depend on the rays
+            // (every sample is exact), so one ray count suffices where the kernel is dear.
+            let exact: &[usize] = match (quick, case) {
+                (true, CaseId::Sphere) => &[],
+                (false, CaseId::Parallel | CaseId::Perpendicular) => &rays,
+                _ => &[1024],
             };
             methods.extend(
                 exact
@@ -183,6 +185,15 @@ pub fn grid(case: CaseId, quick: bool) -> (Vec<(MethodConfig, usize)>, Vec<Solve
                     .map(|&r| (M::monte_carlo(r, true), exact_limit)),
             );
             methods.extend(rays.iter().map(|&r| (M::monte_carlo(r, false), all)));
+        }
+    }
+    if quick && case == CaseId::Parallel {
+        // The hemicube reaches its O(N^-1) regime only past the near field (N >= 256): the
+        // quick grid takes the finest level for the one resolution that shows it.
+        for (m, limit) in &mut methods {
+            if *m != M::hemicube(256) {
+                *limit = 256;
+            }
         }
     }
     let solvers = match case {
