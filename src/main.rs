@@ -217,6 +217,9 @@ struct ImageArgs {
     /// Also time primary and shadow rays per second with the BVH and with the grid.
     #[arg(long)]
     ray_bench: bool,
+    /// Also write NAME.false_color.png: log luminance on a blue-to-red scale with a legend.
+    #[arg(long)]
+    false_color: bool,
     /// A specular sphere "x,y,z,radius,mirror,transmission[,ior]" seen by the camera (not by
     /// the radiosity pass; see radiosity::render::whitted); repeatable.
     #[arg(long = "sphere", value_parser = parse_sphere)]
@@ -306,6 +309,7 @@ impl ImageArgs {
             shadow_rays: 4,
             exposure: None,
             ray_bench: false,
+            false_color: false,
             spheres: Vec::new(),
             sphereflake: None,
             max_depth: render::whitted::MAX_DEPTH,
@@ -511,7 +515,20 @@ fn run_render(
         .with_context(|| format!("writing {}", pfm.display()))?;
     written.push(png);
     written.push(pfm);
-    let mut line = format!("{}; exposure {exposure:.4e}", rendered.stats.summary_line());
+    let mut scale = String::new();
+    if image.false_color {
+        let path = out.join(format!("{stem}.false_color.png"));
+        let (lo, hi) = rendered
+            .image
+            .write_false_color_png(&path)
+            .with_context(|| format!("writing {}", path.display()))?;
+        scale = format!("; false colour: blue {lo:.3e} to red {hi:.3e} W/(m^2 sr), log scale");
+        written.push(path);
+    }
+    let mut line = format!(
+        "{}; exposure {exposure:.4e}{scale}",
+        rendered.stats.summary_line()
+    );
     if image.ray_bench {
         let camera = render::camera_for(scene, solved, image.width, image.height);
         for accel in [Accel::Bvh, Accel::Grid] {

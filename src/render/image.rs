@@ -210,6 +210,20 @@ impl Image {
     }
 }
 
+impl Image {
+    /// Writes the false-colour luminance picture with its legend
+    /// ([`super::false_color::false_color`]) as a PNG; returns the luminances `(lo, hi)` at the
+    /// ends of its scale.
+    ///
+    /// # Errors
+    /// The I/O or encoder error, naming the path.
+    pub fn write_false_color_png(&self, path: &Path) -> std::io::Result<(f64, f64)> {
+        let fc = super::false_color::false_color(self);
+        write_png_bytes(path, fc.width, fc.height, &fc.rgb)?;
+        Ok((fc.lo, fc.hi))
+    }
+}
+
 /// Writes 8-bit RGB bytes (rows top to bottom) as an sRGB-tagged PNG, atomically.
 ///
 /// # Errors
