@@ -167,8 +167,9 @@ struct TraversalRay {
     origin: [[f32x4; 2]; 3],
     /// Per axis: `[reciprocal for the entry distance, for the exit distance]`.
     inv: [[f32x4; 2]; 3],
-    /// Per axis: the direction is negative, so the entry plane is the box maximum.
-    neg: [usize; 3],
+    /// Per axis: the direction is negative, so the entry plane is the box maximum (a `bool`,
+    /// so that indexing by it needs no bounds check).
+    neg: [bool; 3],
     sheared: ShearedRay,
 }
 
@@ -196,12 +197,12 @@ impl TraversalRay {
         let inv_a = inv64.to_array();
         let mut origin = [[f32x4::ZERO; 2]; 3];
         let mut inv = [[f32x4::ZERO; 2]; 3];
-        let mut neg = [0; 3];
+        let mut neg = [false; 3];
         for k in 0..3 {
             let r = inv_a[k] as f32;
             // From the reciprocal, so that -0.0 gives -∞ and a consistent plane order.
             let negative = r < 0.0;
-            neg[k] = negative as usize;
+            neg[k] = negative;
             // Entry distance (near - o) * r must not be overestimated: with r > 0 use the
             // origin rounded up, with r < 0 the origin rounded down; the exit the other way.
             let (lo, hi) = (f32_below(o[k]), f32_above(o[k]));
@@ -228,8 +229,8 @@ impl TraversalRay {
         let mut t0 = t_min;
         let mut t1 = t_max;
         for k in 0..3 {
-            let near = node.bounds[self.neg[k]][k];
-            let far = node.bounds[1 - self.neg[k]][k];
+            let near = node.bounds[self.neg[k] as usize][k];
+            let far = node.bounds[!self.neg[k] as usize][k];
             let tn = (near - self.origin[k][0]) * self.inv[k][0];
             let tf = (far - self.origin[k][1]) * self.inv[k][1];
             t0 = max_ignoring_nan(tn, t0);
@@ -266,21 +267,26 @@ fn min_ignoring_nan(a: f32x4, b: f32x4) -> f32x4 {
     }
 }
 
-/// A traversal stack on the call stack. The binary depth is at most `MEDIAN_DEPTH + 31` (the
-/// median splits halve fewer than 2^31 triangles down to leaves), a 4-wide node is at least
-/// one binary level, and a node adds at most 3 entries.
-struct Stack<T: Copy + Default> {
-    items: [T; STACK],
+/// A traversal stack of `N` entries on the call stack. A node adds at most 3 entries (it
+/// replaces itself by up to four children), so `3 * depth + 1` entries always suffice; the
+/// binary depth is at most `MEDIAN_DEPTH + 31` (the median splits halve fewer than 2^31
+/// triangles down to leaves) and a 4-wide node is at least one binary level, so [`STACK`]
+/// covers every tree. Trees of depth at most [`SMALL_DEPTH`] use [`SMALL_STACK`] entries,
+/// which are cheaper to initialise.
+struct Stack<T: Copy + Default, const N: usize> {
+    items: [T; N],
     len: usize,
 }
 
 const STACK: usize = 3 * (MEDIAN_DEPTH + 31) + 1;
+const SMALL_DEPTH: usize = 21;
+const SMALL_STACK: usize = 3 * SMALL_DEPTH + 1;
 
-impl<T: Copy + Default> Stack<T> {
+impl<T: Copy + Default, const N: usize> Stack<T, N> {
     #[inline(always)]
     fn new() -> Self {
         Stack {
-            items: [T::default(); STACK],
+            items: [T::default(); N],
             len: 0,
         }
     }
@@ -426,10 +432,13 @@ impl Bvh {
             return None;
         }
         let r = TraversalRay::new(ray);
-        match r.sheared.kz {
-            0 => self.closest::<0>(&r, t_min, t_max, &accept),
-            1 => self.closest::<1>(&r, t_min, t_max, &accept),
-            _ => self.closest::<2>(&r, t_min, t_max, &accept),
+        match (r.sheared.kz, self.depth <= SMALL_DEPTH) {
+            (0, true) => self.closest::<0, SMALL_STACK>(&r, t_min, t_max, &accept),
+            (1, true) => self.closest::<1, SMALL_STACK>(&r, t_min, t_max, &accept),
+            (_, true) => self.closest::<2, SMALL_STACK>(&r, t_min, t_max, &accept),
+            (0, false) => self.closest::<0, STACK>(&r, t_min, t_max, &accept),
+            (1, false) => self.closest::<1, STACK>(&r, t_min, t_max, &accept),
+            (_, false) => self.closest::<2, STACK>(&r, t_min, t_max, &accept),
         }
     }
 
@@ -446,14 +455,17 @@ impl Bvh {
             return false;
         }
         let r = TraversalRay::new(ray);
-        match r.sheared.kz {
-            0 => self.any::<0>(&r, t_min, t_max, &accept),
-            1 => self.any::<1>(&r, t_min, t_max, &accept),
-            _ => self.any::<2>(&r, t_min, t_max, &accept),
+        match (r.sheared.kz, self.depth <= SMALL_DEPTH) {
+            (0, true) => self.any::<0, SMALL_STACK>(&r, t_min, t_max, &accept),
+            (1, true) => self.any::<1, SMALL_STACK>(&r, t_min, t_max, &accept),
+            (_, true) => self.any::<2, SMALL_STACK>(&r, t_min, t_max, &accept),
+            (0, false) => self.any::<0, STACK>(&r, t_min, t_max, &accept),
+            (1, false) => self.any::<1, STACK>(&r, t_min, t_max, &accept),
+            (_, false) => self.any::<2, STACK>(&r, t_min, t_max, &accept),
         }
     }
 
-    fn closest<const KZ: usize>(
+    fn closest<const KZ: usize, const N: usize>(
         &self,
         r: &TraversalRay,
         t_min: f64,
@@ -465,9 +477,10 @@ impl Bvh {
         let mut t_max_f = f32_above(t_max);
         // Entries: (node index, entry distance of its box), so that entries beyond the
         // closest hit found since they were pushed are dropped when popped.
-        let mut stack: Stack<(u32, f32)> = Stack::new();
-        stack.push((0, 0.0));
-        while let Some((index, entry)) = stack.pop() {
+        let mut stack: Stack<(u32, f32), N> = Stack::new();
+        // The nearest child is visited next without a push and pop.
+        let mut next = Some((0, 0.0));
+        while let Some((index, entry)) = next.take().or_else(|| stack.pop()) {
             if entry > t_max_f {
                 continue;
             }
@@ -502,8 +515,8 @@ impl Bvh {
                 let first = inner.trailing_zeros() as usize;
                 let rest = inner & (inner - 1);
                 if rest == 0 {
-                    // One child (the common case): no sorting, and no push/pop round trip.
-                    stack.push((node.child[first], t0[first]));
+                    // One child (the common case): no sorting.
+                    next = Some((node.child[first], t0[first]));
                 } else if rest & (rest - 1) == 0 {
                     let second = rest.trailing_zeros() as usize;
                     let (near, far) = if t0[second] < t0[first] {
@@ -512,20 +525,21 @@ impl Bvh {
                         (first, second)
                     };
                     stack.push((node.child[far], t0[far]));
-                    stack.push((node.child[near], t0[near]));
+                    next = Some((node.child[near], t0[near]));
                 } else {
                     let (ids, n) = sorted_by_entry(inner, &t0);
-                    // Far first, so that the nearest is popped next.
-                    for &c in ids[..n].iter().rev() {
+                    // Far first, so that the nearer are popped first.
+                    for &c in ids[1..n].iter().rev() {
                         stack.push((node.child[c as usize], t0[c as usize]));
                     }
+                    next = Some((node.child[ids[0] as usize], t0[ids[0] as usize]));
                 }
             }
         }
         best
     }
 
-    fn any<const KZ: usize>(
+    fn any<const KZ: usize, const N: usize>(
         &self,
         r: &TraversalRay,
         t_min: f64,
@@ -534,9 +548,9 @@ impl Bvh {
     ) -> bool {
         let t_min4 = f32x4::splat(f32_below(t_min));
         let t_max4 = f32x4::splat(f32_above(t_max));
-        let mut stack: Stack<u32> = Stack::new();
-        stack.push(0);
-        while let Some(index) = stack.pop() {
+        let mut stack: Stack<u32, N> = Stack::new();
+        let mut next = Some(0);
+        while let Some(index) = next {
             let node = &self.nodes[index as usize];
             let (_, mask) = r.hit_children(node, t_min4, t_max4);
             let mut leaves = mask & node.leaf_mask as u32;
@@ -556,11 +570,18 @@ impl Bvh {
             }
             // Any order finds an occluder; measured, nearest-first sorting cost more than it
             // saved here.
+            // The first child is visited next without a push and pop.
             let mut inner = mask & node.inner_mask as u32;
-            while inner != 0 {
-                let c = inner.trailing_zeros() as usize;
+            if inner == 0 {
+                next = stack.pop();
+            } else {
+                next = Some(node.child[inner.trailing_zeros() as usize]);
                 inner &= inner - 1;
-                stack.push(node.child[c]);
+                while inner != 0 {
+                    let c = inner.trailing_zeros() as usize;
+                    inner &= inner - 1;
+                    stack.push(node.child[c]);
+                }
             }
         }
         false
@@ -858,6 +879,60 @@ mod tests {
                 assert_eq!(bvh.triangle(p as u32), *t);
             }
         }
+    }
+
+    /// The small-stack and full-stack traversals are the same code with different capacities:
+    /// they must give identical answers, and the small one must suffice for the tree's depth.
+    #[test]
+    fn small_and_full_stacks_agree() {
+        let mut rng = crate::sampling::Pcg32::new(5, 1);
+        let mut u = || 2.0 * rng.next_f64() - 1.0;
+        let tris: Vec<[DVec3; 3]> = (0..3000)
+            .map(|_| {
+                let c = 4.0 * DVec3::new(u(), u(), u());
+                let e = |v: DVec3| c + 0.3 * v;
+                [
+                    e(DVec3::new(u(), u(), u())),
+                    e(DVec3::new(u(), u(), u())),
+                    e(DVec3::new(u(), u(), u())),
+                ]
+            })
+            .collect();
+        let bvh = Bvh::build(tris);
+        assert!(bvh.depth() <= SMALL_DEPTH, "depth {}", bvh.depth());
+        let mut hits = 0;
+        for _ in 0..2000 {
+            let o = 6.0 * DVec3::new(u(), u(), u());
+            let d = DVec3::new(u(), u(), u()).normalize();
+            let ray = Ray::new(o, d);
+            let r = TraversalRay::new(&ray);
+            let all = |_: u32| true;
+            let (a, b, c, e) = match r.sheared.kz {
+                0 => (
+                    bvh.closest::<0, SMALL_STACK>(&r, 0.0, f64::INFINITY, &all),
+                    bvh.closest::<0, STACK>(&r, 0.0, f64::INFINITY, &all),
+                    bvh.any::<0, SMALL_STACK>(&r, 0.0, 3.0, &all),
+                    bvh.any::<0, STACK>(&r, 0.0, 3.0, &all),
+                ),
+                1 => (
+                    bvh.closest::<1, SMALL_STACK>(&r, 0.0, f64::INFINITY, &all),
+                    bvh.closest::<1, STACK>(&r, 0.0, f64::INFINITY, &all),
+                    bvh.any::<1, SMALL_STACK>(&r, 0.0, 3.0, &all),
+                    bvh.any::<1, STACK>(&r, 0.0, 3.0, &all),
+                ),
+                _ => (
+                    bvh.closest::<2, SMALL_STACK>(&r, 0.0, f64::INFINITY, &all),
+                    bvh.closest::<2, STACK>(&r, 0.0, f64::INFINITY, &all),
+                    bvh.any::<2, SMALL_STACK>(&r, 0.0, 3.0, &all),
+                    bvh.any::<2, STACK>(&r, 0.0, 3.0, &all),
+                ),
+            };
+            assert_eq!(a, b, "closest, ray {ray:?}");
+            assert_eq!(c, e, "any, ray {ray:?}");
+            assert_eq!(a, bvh.closest_hit(&ray, 0.0, f64::INFINITY), "{ray:?}");
+            hits += a.is_some() as usize;
+        }
+        assert!(hits > 200, "only {hits} hits exercised");
     }
 
     #[test]
