@@ -212,6 +212,7 @@ impl<'m> Hemicube<'m> {
         let eps = 1e-9 * self.radius[i].max(f64::MIN_POSITIVE);
         s.local.clear();
         s.codes.clear();
+        s.drawn.clear();
         for &v in &self.mesh.vertices {
             let p = frame.local(v - eye);
             s.local.push(p);
@@ -285,7 +286,7 @@ impl<'m> Hemicube<'m> {
                     width: w,
                     height: h,
                 };
-                scan_convex(
+                let rect = scan_convex(
                     &screen[..poly.len()],
                     &plane,
                     id,
@@ -293,6 +294,9 @@ impl<'m> Hemicube<'m> {
                     &mut s.span_lo,
                     &mut s.span_hi,
                 );
+                if let Some(rect) = rect.filter(|_| id != ABSORBED) {
+                    s.drawn.push((id, face, rect));
+                }
             }
         }
     }
@@ -345,22 +349,17 @@ impl<'m> Hemicube<'m> {
     }
 
     /// The pixel sum of receiver `id` in the current raster, and half the weight of its
-    /// boundary pixels.
+    /// boundary pixels (only the rectangles its scan conversions wrote are searched).
     fn pixel_and_edge_weight(&self, s: &Scratch, id: u32) -> (f64, f64) {
         let res = self.options.resolution;
         let (mut total, mut edge) = (0.0, 0.0);
-        for face in FACES {
+        for &(_, face, rect) in s.drawn.iter().filter(|d| d.0 == id) {
             let (w, h) = face.size(res);
             let offset = face.offset(res);
             let ids = &s.pixels[offset..offset + w * h];
             let weights = self.face_weights(face);
-            for (r, row) in ids.chunks_exact(w).enumerate() {
-                // Branch-free scan first: most rows do not show the receiver.
-                if !row.iter().fold(false, |a, &k| a | (k as u32 == id)) {
-                    continue;
-                }
-                for x in 0..w {
-                    let p = r * w + x;
+            for r in rect.rows.0..rect.rows.1 {
+                for p in r * w + rect.cols.0..r * w + rect.cols.1 {
                     if ids[p] as u32 != id {
                         continue;
                     }
@@ -464,7 +463,7 @@ impl FormFactorMethod for Hemicube<'_> {
                 }
                 let point: f64 = eyes
                     .iter()
-                    .map(|&(e, w)| w * analytic::point_to_polygon(e, shooter.normal, receiver))
+                    .map(|&(e, w)| w * point_kernel(e, shooter.normal, receiver))
                     .sum();
                 // The visible fraction the hemicube saw; with no unoccluded point value to
                 // compare against (receiver grazing the eye points' horizon), assume visible.
@@ -482,7 +481,7 @@ impl FormFactorMethod for Hemicube<'_> {
                 } else {
                     let rule = quadrature.get_or_insert_with(|| shooter_rule(&shooter_poly));
                     rule.iter()
-                        .map(|&(x, w)| w * analytic::point_to_polygon(x, shooter.normal, receiver))
+                        .map(|&(x, w)| w * point_kernel(x, shooter.normal, receiver))
                         .sum()
                 };
                 let value = kernel * visible;
@@ -622,11 +621,11 @@ fn outcode(p: DVec3, eps: f64) -> u32 {
     ];
     let mut code = 0;
     for (k, t) in tests.iter().enumerate() {
-        if !(*t >= 0.0) {
+        if t.is_nan() || *t < 0.0 {
             code |= 1 << k;
         }
     }
-    if !(z > 0.0) {
+    if z.is_nan() || z <= 0.0 {
         code |= BEHIND;
     }
     code
@@ -734,10 +733,11 @@ const EMPTY: u64 = NOTHING as u64;
 /// `ceil(x)` clamped to `0..=max`, NaN to 0, without a libm call (the baseline x86-64 target
 /// has no rounding instruction).
 fn ceil_index(x: f64, max: usize) -> usize {
+    // Clamped to [0, max] first, so the (cheap, signed) conversions are exact.
     let x = x.max(0.0).min(max as f64);
-    let t = x as usize;
+    let t = x as i64;
     let t = if (t as f64) < x { t + 1 } else { t };
-    t.min(max)
+    (t as usize).min(max)
 }
 
 /// Scan-converts a convex polygon (screen coordinates, either winding) at pixel centres with a
@@ -751,7 +751,7 @@ fn scan_convex(
     target: Target<'_>,
     lo: &mut [f64],
     hi: &mut [f64],
-) {
+) -> Option<Rect> {
     let (ymin, ymax) = pts
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
@@ -760,7 +760,7 @@ fn scan_convex(
     let row_start = |y: f64| ceil_index(y - 0.5, target.height);
     let (r0, r1) = (row_start(ymin), row_start(ymax));
     if r0 >= r1 {
-        return;
+        return None;
     }
     lo[r0..r1].fill(f64::INFINITY);
     hi[r0..r1].fill(f64::NEG_INFINITY);
@@ -781,11 +781,20 @@ fn scan_convex(
         }
     }
     let w = target.width;
+    let mut rect = Rect {
+        rows: (r1, r0),
+        cols: (w, 0),
+    };
     for r in r0..r1 {
         if lo[r] >= hi[r] || lo[r].is_nan() {
             continue;
         }
         let (c0, c1) = (ceil_index(lo[r] - 0.5, w), ceil_index(hi[r] - 0.5, w));
+        if c0 >= c1 {
+            continue;
+        }
+        rect.rows = (rect.rows.0.min(r), r + 1);
+        rect.cols = (rect.cols.0.min(c0), rect.cols.1.max(c1));
         let yc = r as f64 + 0.5;
         let row_base = plane.dy * yc + plane.c;
         let mut xc = c0 as f64 + 0.5;
@@ -795,6 +804,14 @@ fn scan_convex(
             xc += 1.0;
         }
     }
+    (rect.rows.0 < rect.rows.1).then_some(rect)
+}
+
+/// The pixel rows and columns (half-open) a scan conversion wrote to.
+#[derive(Clone, Copy, Debug)]
+struct Rect {
+    rows: (usize, usize),
+    cols: (usize, usize),
 }
 
 /// Per-thread buffers, reused across rows.
@@ -806,6 +823,8 @@ struct Scratch {
     /// Mesh vertices in the shooter's frame, relative to the eye, and their [`outcode`]s.
     local: Vec<DVec3>,
     codes: Vec<u32>,
+    /// Per scan conversion of a front face: receiver, face, and the pixels written.
+    drawn: Vec<(u32, Face, Rect)>,
     span_lo: Vec<f64>,
     span_hi: Vec<f64>,
     /// Boundary weight per receiver (several eye points only).
@@ -865,6 +884,79 @@ fn pixel_weights(res: usize) -> (Vec<f64>, Vec<f64>) {
         *w /= total;
     }
     (top_w, side_w)
+}
+
+/// [`analytic::point_to_polygon`] for a receiver of at most 4 corners, without allocating:
+/// the same operations in the same order (front test on Newell's area vector, clip to the
+/// tangent half space of `x` with tolerance `1e-15` times the largest coordinate offset, the
+/// contour sum), hence the same value bit for bit and the same error (near machine precision).
+fn point_kernel(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
+    let m = polygon.len();
+    if !(3..=4).contains(&m) {
+        return analytic::point_to_polygon(x, n, polygon);
+    }
+    let o = polygon[0];
+    let mut front = DVec3::ZERO;
+    for k in 1..m - 1 {
+        front += (polygon[k] - o).cross(polygon[k + 1] - o);
+    }
+    if front.dot(x - o) <= 0.0 {
+        return 0.0;
+    }
+    let scale = polygon
+        .iter()
+        .map(|p| (*p - x).abs().max_element())
+        .fold(0.0, f64::max);
+    let eps = 1e-15 * scale;
+    let mut d = [0.0; 4];
+    for (dk, &p) in d.iter_mut().zip(polygon) {
+        let v = n.dot(p - x);
+        *dk = if v.abs() <= eps { 0.0 } else { v };
+    }
+    if d[..m].iter().all(|&v| v >= 0.0) {
+        return -contour_sum(x, n, polygon) / (2.0 * PI);
+    }
+    // Sutherland-Hodgman: a convex quad cut by one plane keeps at most 5 corners (m + 1).
+    let mut clipped = [DVec3::ZERO; 5];
+    let mut len = 0;
+    for k in 0..m {
+        let (p, q) = (polygon[k], polygon[(k + 1) % m]);
+        let (dp, dq) = (d[k], d[(k + 1) % m]);
+        if dp >= 0.0 && len < clipped.len() {
+            clipped[len] = p;
+            len += 1;
+        }
+        if ((dp > 0.0 && dq < 0.0) || (dp < 0.0 && dq > 0.0)) && len < clipped.len() {
+            let t = dp / (dp - dq);
+            clipped[len] = p + (q - p) * t;
+            len += 1;
+        }
+    }
+    if len < 3 {
+        return 0.0;
+    }
+    -contour_sum(x, n, &clipped[..len]) / (2.0 * PI)
+}
+
+/// `sum_k n . unit(v_k x v_{k+1}) angle(v_k, v_{k+1})` with `v_k = p_k - x`, as in
+/// [`analytic`].
+fn contour_sum(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
+    let m = polygon.len();
+    let mut sum = 0.0;
+    for k in 0..m {
+        let p = polygon[k];
+        let q = polygon[(k + 1) % m];
+        let v = p - x;
+        let w = q - x;
+        let c = v.cross(q - p);
+        let len = c.length();
+        if len == 0.0 {
+            continue;
+        }
+        let angle = len.atan2(v.dot(w));
+        sum += n.dot(c) / len * angle;
+    }
+    sum
 }
 
 /// Whether two polygons share a point (a vertex of one within `1e-9 * scale` of a vertex of
@@ -976,6 +1068,43 @@ mod tests {
         let x: f64 = 1.0 / 64.0;
         let mid = (2.0 / 64.0f64).powi(2) / (PI * (2.0 * x * x + 1.0).powi(2));
         assert!((c - mid).abs() < 1e-3 * mid, "{c} vs {mid}");
+    }
+
+    #[test]
+    fn point_kernel_matches_the_analytic_kernel_bit_for_bit() {
+        // Random points and normals against a triangle and a quad, many of them cut by the
+        // point's tangent plane or behind the receiver.
+        let mut rng = crate::sampling::Pcg32::new(7, 0);
+        let mut u = || 4.0 * rng.next_f64() - 2.0;
+        let quad = [
+            DVec3::new(-0.5, -0.4, 1.0),
+            DVec3::new(0.6, -0.5, 1.1),
+            DVec3::new(0.5, 0.7, 0.9),
+            DVec3::new(-0.4, 0.5, 1.0),
+        ];
+        let tri = [quad[0], quad[1], quad[2]];
+        let (mut cut, mut nonzero) = (0, 0);
+        for _ in 0..2000 {
+            let x = DVec3::new(u(), u(), u() + 3.2);
+            let n = DVec3::new(u(), u(), u()).normalize();
+            for poly in [&quad[..], &tri[..]] {
+                let want = analytic::point_to_polygon(x, n, poly);
+                let got = point_kernel(x, n, poly);
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
+                    "x {x}, n {n}, {} corners: {got} vs {want}",
+                    poly.len()
+                );
+                let crossing = poly.iter().any(|p| n.dot(*p - x) < 0.0);
+                nonzero += (got != 0.0) as u32;
+                cut += (crossing && got != 0.0) as u32;
+            }
+        }
+        assert!(
+            nonzero > 500 && cut > 200,
+            "nonzero {nonzero}, cut and seen {cut}"
+        );
     }
 
     #[test]
