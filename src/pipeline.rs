@@ -380,7 +380,9 @@ pub fn solve_scene(
     let radiosity_std_error = match (&dense, options.form_factor.kind) {
         (Some(m), FormFactorKind::MonteCarlo) => {
             let mut exact = vec![false; n];
-            if options.form_factor.exact_emitters {
+            if options.form_factor.exact_emitters
+                && emitters.len() <= form_factor::MAX_EXACT_EMITTERS
+            {
                 for &e in &emitters {
                     exact[e as usize] = true;
                 }
@@ -398,6 +400,7 @@ pub fn solve_scene(
     let vertex_radiosity = mesh.vertex_average(&radiosity);
     let vertex_irradiance = mesh.vertex_average(&irradiance);
     let form_factors = summarize(
+        emitters.len(),
         method.as_ref(),
         &estimates,
         row_sums.as_deref(),
@@ -544,6 +547,7 @@ fn energy_balance(
 }
 
 fn summarize(
+    emitters: usize,
     method: &dyn FormFactorMethod,
     estimates: &[RowEstimate],
     row_sums: Option<&[f64]>,
@@ -561,7 +565,8 @@ fn summarize(
         row_sum_mean: row_sums.map(|s| s.iter().sum::<f64>() / n),
         row_sum_max: row_sums.map(|s| s.iter().copied().fold(0.0, f64::max)),
         exact_emitters: options.form_factor.kind == FormFactorKind::MonteCarlo
-            && options.form_factor.exact_emitters,
+            && options.form_factor.exact_emitters
+            && emitters <= form_factor::MAX_EXACT_EMITTERS,
         storage: if dense.is_some() {
             "dense"
         } else {

@@ -142,7 +142,8 @@ pub struct FormFactorParams {
     pub hemicube_res: usize,
     /// Analytic: shadow rays per patch pair for the visibility fraction.
     pub visibility_samples: usize,
-    /// Monte Carlo: entries toward emitting patches from the exact kernel (see [`monte_carlo`]).
+    /// Monte Carlo: entries toward emitting patches from the exact kernel (see [`monte_carlo`]),
+    /// when there are at most [`MAX_EXACT_EMITTERS`] of them.
     pub exact_emitters: bool,
 }
 
@@ -158,6 +159,11 @@ impl Default for FormFactorParams {
         }
     }
 }
+
+/// Monte Carlo's exact emitter entries cost one kernel evaluation and `visibility_samples`
+/// shadow rays per (patch, emitter patch): above this many emitter patches the rays alone are
+/// counted (the report says which was used).
+pub const MAX_EXACT_EMITTERS: usize = 256;
 
 /// The method `params` names, over `mesh` traced by `trace`; `emitters` lists the emitting
 /// patches (used by Monte Carlo's exact emitter entries; empty for pure geometry).
@@ -198,11 +204,13 @@ pub fn make_method<'a>(
                     seed: params.seed,
                 },
             );
-            Box::new(if params.exact_emitters {
-                mc.with_exact_targets(emitters, analytic())
-            } else {
-                mc
-            })
+            Box::new(
+                if params.exact_emitters && emitters.len() <= MAX_EXACT_EMITTERS {
+                    mc.with_exact_targets(emitters, analytic())
+                } else {
+                    mc
+                },
+            )
         }
         FormFactorKind::Analytic => Box::new(analytic()),
     })
