@@ -413,6 +413,8 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
     let t = Instant::now();
     let scene = load_scene(args.scene.as_deref())?;
     let load_s = t.elapsed().as_secs_f64();
+    // Render-only spheres are checked before anything is written.
+    scene_spheres(&scene)?;
     if !(args.tolerance > 0.0 && args.tolerance.is_finite()) {
         bail!(
             "--tolerance must be a positive number, got {}",
@@ -481,6 +483,15 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
     Ok(())
 }
 
+/// The specular spheres of the scene file (`spheres`, JSON only).
+fn scene_spheres(scene: &Scene) -> Result<Vec<render::SpecularSphere>> {
+    match &scene.source {
+        Some(p) => render::extras::load_spheres(p)
+            .with_context(|| format!("loading the spheres of {}", p.display())),
+        None => Ok(Vec::new()),
+    }
+}
+
 /// Renders `solved` into `out/stem.png` and `out/stem.pfm`; returns the stats line.
 #[allow(clippy::too_many_arguments)]
 fn run_render(
@@ -494,7 +505,8 @@ fn run_render(
     written: &mut Vec<PathBuf>,
 ) -> Result<String> {
     let camera = render::camera_for(scene, solved, image.width, image.height);
-    let mut spheres = image.spheres.clone();
+    let mut spheres = scene_spheres(scene)?;
+    spheres.extend(image.spheres.iter().copied());
     spheres.extend(image.sphereflake.iter().flat_map(|f| f.0.iter().copied()));
     let rendered = render::Renderer::new(solved, *options)?
         .with_spheres(spheres, image.max_depth, render::whitted::MIN_WEIGHT)?

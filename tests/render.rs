@@ -566,3 +566,86 @@ fn cornell_box_with_spheres_renders() {
         );
     }
 }
+
+/// Scene-file spheres reach the renderer: a mirror sphere in a JSON scene renders, and a bad
+/// sphere is an error naming the file before anything is written.
+#[test]
+fn cli_reads_spheres_from_the_scene_file() {
+    let dir = common::tempdir();
+    let scene = |spheres: &str| {
+        format!(
+            r#"{{"name": "ball",
+  "materials": {{"w": {{"reflectance": [0.5, 0.5, 0.5]}},
+                 "lamp": {{"reflectance": [0, 0, 0], "emission": [10, 10, 10]}}}},
+  "surfaces": [
+    {{"name": "floor", "material": "w", "polygon": [[-2,0,-2],[-2,0,2],[2,0,2],[2,0,-2]]}},
+    {{"name": "lamp", "material": "lamp", "polygon": [[-0.5,1,-0.5],[0.5,1,-0.5],[0.5,1,0.5],[-0.5,1,0.5]]}}
+  ],
+  "meshing": {{"max_edge": 0.5}},
+  "camera": {{"position": [0, 1, -4], "look_at": [0, 0.3, 0], "width": 32, "height": 24}},
+  "spheres": [{spheres}]
+}}"#
+        )
+    };
+    let good = common::write(
+        dir.path(),
+        "ball.json",
+        &scene(r#"{"center": [0, 0.3, 0], "radius": 0.3, "mirror": 0.9}"#),
+    );
+    let out = dir.path().join("out");
+    let o = common::run_cli(&[
+        "render",
+        good.to_str().unwrap(),
+        "--mode",
+        "gouraud",
+        "--rays",
+        "64",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = Image::from_pfm(&std::fs::read(out.join("ball.pfm")).unwrap()).unwrap();
+    // The same scene without the sphere renders differently.
+    let plain_path = common::write(dir.path(), "plain.json", &scene(""));
+    let plain_out = dir.path().join("plain");
+    let o = common::run_cli(&[
+        "render",
+        plain_path.to_str().unwrap(),
+        "--mode",
+        "gouraud",
+        "--rays",
+        "64",
+        "--out",
+        plain_out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let plain = Image::from_pfm(&std::fs::read(plain_out.join("ball.pfm")).unwrap()).unwrap();
+    assert_ne!(
+        img.pixels(),
+        plain.pixels(),
+        "the sphere changes the picture"
+    );
+
+    let bad = common::write(
+        dir.path(),
+        "bad.json",
+        &scene(r#"{"center": [0, 0.3, 0], "radius": -1}"#),
+    );
+    let bad_out = dir.path().join("bad");
+    let o = common::run_cli(&[
+        "render",
+        bad.to_str().unwrap(),
+        "--out",
+        bad_out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("bad.json") && stderr.contains("radius"),
+        "{stderr}"
+    );
+    assert!(!bad_out.exists(), "output written for a bad sphere");
+}

@@ -23,6 +23,7 @@
 //! sampling noise.
 
 pub mod camera;
+pub mod extras;
 pub mod false_color;
 pub mod gather;
 pub mod gouraud;

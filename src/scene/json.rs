@@ -34,6 +34,11 @@ struct SceneFile {
     meshing: Option<MeshingFile>,
     #[serde(default)]
     camera: Option<CameraFile>,
+    /// Render-only specular spheres: accepted here, parsed and validated by
+    /// `render::extras` (they are not part of the radiosity pass).
+    #[serde(default)]
+    #[allow(dead_code)]
+    spheres: Option<serde_json::Value>,
 }
 
 #[derive(Deserialize)]

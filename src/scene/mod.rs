@@ -42,7 +42,10 @@
 //! | `camera.fov_deg` | vertical field of view, degrees, in (0, 180) | 40 |
 //! | `camera.width`, `camera.height` | image size in pixels, each in 1..=16384 | 512, 512 |
 //!
+//! | `spheres[]` | render-only specular spheres `{"center", "radius", "mirror", "transmission", "ior"}` | none |
+//!
 //! Without `camera` the renderer picks a view of the whole scene (see `render::Camera::auto`).
+//! `spheres` are read and validated by `render::extras` (the radiosity pass does not see them).
 //!
 //! Each surface has exactly one of `polygon`, `faces`, `obj`. Unknown keys are errors naming
 //! the key. For `obj` without `material`, the OBJ's MTL materials are used; if its faces use
