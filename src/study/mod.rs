@@ -15,13 +15,18 @@
 //! per vertex (one-sided averages at the boundary); pure ray casting stalls at its noise floor
 //! `~ rays^-1/2` (Malley 1988). The measured orders are reported as they come.
 //!
-//! | parameter | meaning | default | quick |
+//! | parameter | meaning | default | `--quick` |
 //! |---|---|---|---|
 //! | cases | which of [`CaseId::ALL`] | all | all |
-//! | levels | resolutions per case ([`cases::levels`]) | up to 2048 patches | up to 512 |
-//! | methods | analytic; hemicube 64/128/256; Monte Carlo 256/1024/4096 rays, exact or pure emitter entries | all on the plates | fewer |
+//! | levels ([`cases::levels`]) | cube: edge divisions; sphere: latitude rings; plates: receiver divisions | cube 1, 2, 4 (6–96 patches); sphere 4–16 rings (32–512 facets); plates 4–32 (16–1024 receiver patches) | cube 1, 2; sphere 4, 8; plates 2–16 (occluded 2–8; parallel to 32 for hemicube-256 only) |
+//! | methods ([`grid`]) | analytic (16 shadow rays); hemicube 64/128/256 px; Monte Carlo 256/1024/4096 rays with exact or pure emitter entries | all on the plates; exact-kernel methods up to 300 facets on the sphere; the cube: analytic, hemicube-128, pure MC 1024 | fewer resolutions and ray counts |
 //! | solvers | Gauss-Seidel, LU; on the cube also shooting and Krylov | | |
-//! | `SOLVER_TOLERANCE` | relative residual of the iterative solvers | 1e-10 | |
+//! | [`SOLVER_TOLERANCE`] | relative residual of the iterative solvers (shooting: unshot fraction) | 1e-10 | |
+//! | [`ERROR_FLOOR`] | errors below it count as exact (no order is fitted) | 1e-6 | |
+//!
+//! Time (2 cores shared with other jobs, load ~5): the default grid 172 CPU-seconds, 310 s wall;
+//! `--quick` 16 CPU-seconds, 28 s wall. The exact kernel on the sphere and the occluded plates
+//! and progressive shooting at rho = 0.999 dominate.
 
 pub mod cases;
 pub mod plot;

@@ -218,6 +218,9 @@ pub fn to_markdown(study: &Study) -> String {
     s
 }
 
+/// Smallest error drawn in the plots.
+const PLOT_FLOOR: f64 = 1e-9;
+
 /// Plots of `case`: patch RMS error against patch count and against time, one line per method
 /// with the first solver.
 fn plots(study: &Study, case: CaseId) -> Vec<(String, String)> {
@@ -253,7 +256,9 @@ fn plots(study: &Study, case: CaseId) -> Vec<(String, String)> {
                                 } else {
                                     r.time_s
                                 },
-                                r.patch_rms,
+                                // Exact-up-to-rounding errors (1e-16) would squash the
+                                // axis: drawn at the plot's floor instead.
+                                r.patch_rms.max(PLOT_FLOOR),
                             )
                         })
                         .collect(),
@@ -265,7 +270,7 @@ fn plots(study: &Study, case: CaseId) -> Vec<(String, String)> {
             log_log_svg(
                 &format!("{case}: patch RMS relative error against {x_label} ({solver})"),
                 x_label,
-                "patch RMS relative error",
+                "patch RMS relative error (below 1e-9: drawn at 1e-9)",
                 &series,
             ),
         ));
