@@ -688,29 +688,33 @@ fn print_summary(
         solved.mesh.vertices.len(),
         solved.max_edge
     );
+    let ff = &solved.form_factors;
+    let detail = match (ff.row_sum_min, ff.row_sum_mean, ff.row_sum_max) {
+        (Some(lo), Some(mean), Some(hi)) => format!(
+            "max entry error {:.2e}, row sums {lo:.4}..{hi:.4} (mean {mean:.4}), {} {} bytes",
+            ff.max_entry_error, ff.storage, ff.bytes
+        ),
+        _ => "rows computed on demand (no matrix stored)".to_string(),
+    };
     println!(
-        "form factors: {}{}, max entry error {:.2e}, {}, {} {} bytes",
-        solved.form_factors.method,
-        solved
-            .form_factors
-            .rays_per_patch
+        "form factors: {}{}{}, {detail}",
+        ff.method,
+        ff.rays_per_patch
             .map(|r| format!(" ({r} rays/patch)"))
             .unwrap_or_default(),
-        solved.form_factors.max_entry_error,
-        match (
-            solved.form_factors.row_sum_min,
-            solved.form_factors.row_sum_mean,
-            solved.form_factors.row_sum_max
-        ) {
-            (Some(lo), Some(mean), Some(hi)) =>
-                format!("row sums {lo:.4}..{hi:.4} (mean {mean:.4})"),
-            _ => "rows on demand".to_string(),
+        if ff.exact_emitters {
+            ", exact emitter entries"
+        } else {
+            ""
         },
-        solved.form_factors.storage,
-        solved.form_factors.bytes
     );
+    let residual_kind = if solved.solver_name == "shooting" {
+        "unshot fraction"
+    } else {
+        "relative residual"
+    };
     println!(
-        "solver: {}, {} iterations, relative residual {:.2e}{}",
+        "solver: {}, {} iterations, {residual_kind} {:.2e}{}",
         solved.solver_name,
         sol.iterations,
         sol.residual,
