@@ -433,7 +433,8 @@ impl FormFactorMethod for Hemicube<'_> {
             }
 
             let reach = self.options.near_field_factor * 2.0 * self.radius[i];
-            let mut quadrature: Option<Vec<(DVec3, f64)>> = None;
+            // Shooter rules of order 3 and 4, built on first use.
+            let mut quadrature: [Option<Vec<(DVec3, f64)>>; 2] = [None, None];
             for (j, p) in self.mesh.patches.iter().enumerate() {
                 if j == i {
                     continue;
@@ -479,7 +480,18 @@ impl FormFactorMethod for Hemicube<'_> {
                     // exact contour integral.
                     analytic::polygon_to_polygon(&shooter_poly, receiver, NEAR_FIELD_TOLERANCE).0
                 } else {
-                    let rule = quadrature.get_or_insert_with(|| shooter_rule(&shooter_poly));
+                    // A shooter cut by the receiver's plane makes the integrand jump across
+                    // the shooter; the higher order is kept there (see the module doc).
+                    let cut = shooter_poly
+                        .iter()
+                        .any(|v| (*v - p.centroid).dot(p.normal) < -1e-12 * self.radius[i]);
+                    let order = if cut {
+                        4
+                    } else {
+                        rule_order(gap, 2.0 * self.radius[i])
+                    };
+                    let rule = quadrature[order - 3]
+                        .get_or_insert_with(|| shooter_rule(&shooter_poly, order));
                     rule.iter()
                         .map(|&(x, w)| w * point_kernel(x, shooter.normal, receiver))
                         .sum()
@@ -967,31 +979,44 @@ fn touches(a: &[DVec3], b: &[DVec3], scale: f64) -> bool {
         .any(|p| b.iter().any(|q| p.distance_squared(*q) <= tol * tol))
 }
 
-/// Collapsed (Duffy) 4 x 4 Gauss-Legendre rule over each fan triangle of a convex polygon,
-/// weights summing to 1: exact for the area average of polynomials of degree 3 per triangle;
-/// for the point-to-polygon kernel of a receiver at gap `g` from a shooter of diameter `D`
-/// the relative error falls like `(D / g)^8` (below 1e-6 at `g >= D` in the tests' cases).
-fn shooter_rule(poly: &[DVec3]) -> Vec<(DVec3, f64)> {
-    const X: [f64; 4] = [
-        -0.861_136_311_594_052_6,
-        -0.339_981_043_584_856_3,
-        0.339_981_043_584_856_3,
-        0.861_136_311_594_052_6,
-    ];
-    const W: [f64; 4] = [
-        0.347_854_845_137_453_8,
-        0.652_145_154_862_546_1,
-        0.652_145_154_862_546_1,
-        0.347_854_845_137_453_8,
-    ];
-    let mut pts = Vec::with_capacity(16 * (poly.len() - 2));
+/// Collapsed (Duffy) `n x n` Gauss-Legendre rule (`n` in 2..=4) over each fan triangle of a
+/// convex polygon, weights summing to 1: exact for the area average of polynomials of degree
+/// `2n - 1` per triangle. For the point-to-polygon kernel of a receiver at gap `g` from a
+/// shooter of diameter `D` the relative error falls like `(D / g)^(2n)`; [`rule_order`]
+/// picks `n` by the gap to stay below [`NEAR_FIELD_TOLERANCE`].
+fn shooter_rule(poly: &[DVec3], n: usize) -> Vec<(DVec3, f64)> {
+    let (x, w): (&[f64], &[f64]) = match n {
+        2 => (
+            &[-0.577_350_269_189_625_8, 0.577_350_269_189_625_8],
+            &[1.0, 1.0],
+        ),
+        3 => (
+            &[-0.774_596_669_241_483_4, 0.0, 0.774_596_669_241_483_4],
+            &[5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0],
+        ),
+        _ => (
+            &[
+                -0.861_136_311_594_052_6,
+                -0.339_981_043_584_856_3,
+                0.339_981_043_584_856_3,
+                0.861_136_311_594_052_6,
+            ],
+            &[
+                0.347_854_845_137_453_8,
+                0.652_145_154_862_546_1,
+                0.652_145_154_862_546_1,
+                0.347_854_845_137_453_8,
+            ],
+        ),
+    };
+    let mut pts = Vec::with_capacity(x.len() * x.len() * (poly.len() - 2));
     let mut total = 0.0;
     for k in 1..poly.len() - 1 {
         let (a, b, c) = (poly[0], poly[k], poly[k + 1]);
         let area = 0.5 * (b - a).cross(c - a).length();
-        for (xs, ws) in X.iter().zip(W) {
+        for (xs, ws) in x.iter().zip(w) {
             let s = 0.5 * (1.0 + xs);
-            for (xt, wt) in X.iter().zip(W) {
+            for (xt, wt) in x.iter().zip(w) {
                 let t = 0.5 * (1.0 + xt);
                 let p = a + (b - a) * s + (c - b) * (s * t);
                 pts.push((p, 0.25 * ws * wt * 2.0 * area * s));
@@ -1003,6 +1028,17 @@ fn shooter_rule(poly: &[DVec3]) -> Vec<(DVec3, f64)> {
         p.1 /= total;
     }
     pts
+}
+
+/// The order of [`shooter_rule`] for a receiver at `gap` from a shooter of diameter `D`: 4 up
+/// to `g = 2 D`, 3 beyond, where its error is below 4e-6 (test
+/// `shooter_rules_meet_the_near_field_tolerance`).
+fn rule_order(gap: f64, diameter: f64) -> usize {
+    if gap >= 2.0 * diameter {
+        3
+    } else {
+        4
+    }
 }
 
 /// Eye points on the shooter with weights summing to 1: the centroid for `s = 1`, else the
@@ -1104,6 +1140,64 @@ mod tests {
         assert!(
             nonzero > 500 && cut > 200,
             "nonzero {nonzero}, cut and seen {cut}"
+        );
+    }
+
+    #[test]
+    fn shooter_rules_meet_the_near_field_tolerance() {
+        // A unit square shooter and unit receivers (parallel, perpendicular, perpendicular and
+        // thin, tilted 45 degrees) at gaps of 1 to 5 shooter diameters: the rule of the order
+        // `rule_order` picks is within NEAR_FIELD_TOLERANCE of the exact kernel, and order 3
+        // alone would not be at gap D (so the switch is where it matters).
+        let sq = |o: DVec3, u: DVec3, v: DVec3| vec![o, o + u, o + u + v, o + v];
+        let shooter = sq(DVec3::ZERO, DVec3::X, DVec3::Y);
+        let c = DVec3::new(0.5, 0.5, 0.0);
+        let d = 2f64.sqrt();
+        let tilted = DVec3::new(-0.7, 0.0, 0.7);
+        let mut order3_at_d: f64 = 0.0;
+        for gd in [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0] {
+            let g = gd * d;
+            let r = g + 0.5 * d; // centroid distance: gap plus the receiver's radius
+            let cases = [
+                (
+                    "parallel",
+                    sq(c + DVec3::new(-0.5, 0.5, r), DVec3::X, -DVec3::Y),
+                ),
+                (
+                    "perpendicular",
+                    sq(c + DVec3::new(r, -0.5, 0.0), DVec3::Z, DVec3::Y),
+                ),
+                (
+                    "thin",
+                    sq(c + DVec3::new(r, -0.5, 0.0), 0.2 * DVec3::Z, DVec3::Y),
+                ),
+                ("tilted", {
+                    let e = c + DVec3::new(r, 0.0, r) / 2f64.sqrt();
+                    sq(e - DVec3::new(0.0, 0.5, 0.0), tilted, DVec3::Y)
+                }),
+            ];
+            for (name, receiver) in cases {
+                let exact = analytic::polygon_to_polygon(&shooter, &receiver, 1e-12).0;
+                let rule_value = |n: usize| -> f64 {
+                    shooter_rule(&shooter, n)
+                        .iter()
+                        .map(|&(x, w)| w * point_kernel(x, DVec3::Z, &receiver))
+                        .sum()
+                };
+                let n = rule_order(g, d);
+                let rel = (rule_value(n) - exact).abs() / exact;
+                assert!(
+                    rel < NEAR_FIELD_TOLERANCE,
+                    "{name} at gap {gd} D, order {n}: rel error {rel:e} (exact {exact})"
+                );
+                if gd == 1.0 {
+                    order3_at_d = order3_at_d.max((rule_value(3) - exact).abs() / exact);
+                }
+            }
+        }
+        assert!(
+            order3_at_d > NEAR_FIELD_TOLERANCE,
+            "order 3 at gap D: {order3_at_d:e}"
         );
     }
 
