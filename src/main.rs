@@ -509,7 +509,11 @@ fn run_render(
     spheres.extend(image.spheres.iter().copied());
     spheres.extend(image.sphereflake.iter().flat_map(|f| f.0.iter().copied()));
     let rendered = render::Renderer::new(solved, *options)?
-        .with_spheres(spheres, image.max_depth, render::whitted::MIN_WEIGHT)?
+        .with_spheres(
+            spheres.clone(),
+            image.max_depth,
+            render::whitted::MIN_WEIGHT,
+        )?
         .render(&camera, progress)
         .with_context(|| format!("rendering scene '{}'", scene.name))?;
     let exposure = image
@@ -544,8 +548,13 @@ fn run_render(
     if image.ray_bench {
         let camera = render::camera_for(scene, solved, image.width, image.height);
         for accel in [Accel::Bvh, Accel::Grid] {
-            let r = render::Renderer::new(solved, RenderOptions { accel, ..*options })?
-                .ray_throughput(&camera);
+            let renderer = render::Renderer::new(solved, RenderOptions { accel, ..*options })?
+                .with_spheres(
+                    spheres.clone(),
+                    image.max_depth,
+                    render::whitted::MIN_WEIGHT,
+                )?;
+            let r = renderer.ray_throughput(&camera);
             line.push_str(&format!(
                 "\nrays with {}: {:.3e} primary/s ({} rays), {:.3e} shadow/s ({} rays)",
                 accel.name(),
@@ -554,6 +563,17 @@ fn run_render(
                 r.shadow_per_s,
                 r.shadow
             ));
+            let light = renderer.first_emitter_centroid().unwrap_or(camera.position);
+            if let Some(r) = renderer.sphere_throughput(&camera, light) {
+                line.push_str(&format!(
+                    "\nrays against the {} spheres alone with {}: {:.3e} primary/s, {:.3e} shadow/s ({} shadow rays)",
+                    spheres.len(),
+                    accel.name(),
+                    r.primary_per_s,
+                    r.shadow_per_s,
+                    r.shadow
+                ));
+            }
         }
     }
     Ok(line)

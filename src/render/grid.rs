@@ -16,7 +16,7 @@
 
 use glam::DVec3;
 
-use crate::trace::{intersect_triangle, Aabb, Bvh, Hit, Ray};
+use crate::trace::{intersect_triangle, Bvh, Hit, Ray};
 
 /// Target triangles per cell.
 pub const DENSITY: f64 = 0.5;
@@ -25,17 +25,24 @@ pub const MAX_RES: usize = 256;
 /// Padding of triangle boxes, as a fraction of the grid diagonal.
 pub const PAD: f64 = 1e-9;
 
-/// A uniform grid of triangle lists.
+/// A uniform grid of item lists over axis-aligned boxes (the traversal core, shared by the
+/// triangle [`Grid`] and the sphere grid of [`super::sphere`]).
 #[derive(Clone, Debug)]
-pub struct Grid {
-    triangles: Vec<[DVec3; 3]>,
+pub struct CellGrid {
     lo: DVec3,
     hi: DVec3,
     res: [usize; 3],
     cell: DVec3,
-    /// Cell `c`'s triangles are `items[start[c]..start[c + 1]]` (CSR).
+    /// Cell `c`'s items are `items[start[c]..start[c + 1]]` (CSR).
     start: Vec<u32>,
     items: Vec<u32>,
+}
+
+/// A uniform grid of triangle lists.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    triangles: Vec<[DVec3; 3]>,
+    cells: CellGrid,
 }
 
 impl Grid {
@@ -43,76 +50,24 @@ impl Grid {
     pub fn build(bvh: &Bvh) -> Grid {
         let n = bvh.len();
         let triangles: Vec<[DVec3; 3]> = (0..n as u32).map(|p| bvh.triangle(p)).collect();
-        let b: Aabb = bvh.bounds();
-        let (lo, hi) = if n == 0 {
-            (DVec3::ZERO, DVec3::ONE)
-        } else {
-            let pad = ((b.max - b.min).length() * 1e-6).max(1e-300);
-            (b.min - DVec3::splat(pad), b.max + DVec3::splat(pad))
-        };
-        let extent = hi - lo;
-        let volume = extent.x * extent.y * extent.z;
-        let k = ((n as f64 / DENSITY) / volume).cbrt();
-        let res =
-            [extent.x, extent.y, extent.z].map(|e| ((e * k).ceil() as usize).clamp(1, MAX_RES));
-        let cell = extent / DVec3::new(res[0] as f64, res[1] as f64, res[2] as f64);
-        let pad = extent.length() * PAD;
-        let cells = res[0] * res[1] * res[2];
-        let range = |t: &[DVec3; 3]| {
-            let tlo = t[0].min(t[1]).min(t[2]) - DVec3::splat(pad);
-            let thi = t[0].max(t[1]).max(t[2]) + DVec3::splat(pad);
-            let idx = |p: DVec3, a: usize| {
-                (((p[a] - lo[a]) / cell[a]).floor().max(0.0) as usize).min(res[a] - 1)
-            };
-            (
-                [idx(tlo, 0), idx(tlo, 1), idx(tlo, 2)],
-                [idx(thi, 0), idx(thi, 1), idx(thi, 2)],
-            )
-        };
-        let mut count = vec![0u32; cells + 1];
-        let each = |t: &[DVec3; 3], f: &mut dyn FnMut(usize)| {
-            let (a, b) = range(t);
-            for z in a[2]..=b[2] {
-                for y in a[1]..=b[1] {
-                    for x in a[0]..=b[0] {
-                        f((z * res[1] + y) * res[0] + x);
-                    }
-                }
-            }
-        };
-        for t in &triangles {
-            each(t, &mut |c| count[c + 1] += 1);
-        }
-        for c in 0..cells {
-            count[c + 1] += count[c];
-        }
-        let mut fill = count.clone();
-        let mut items = vec![0u32; count[cells] as usize];
-        for (p, t) in triangles.iter().enumerate() {
-            each(t, &mut |c| {
-                items[fill[c] as usize] = p as u32;
-                fill[c] += 1;
-            });
-        }
+        let boxes: Vec<(DVec3, DVec3)> = triangles
+            .iter()
+            .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
+            .collect();
         Grid {
             triangles,
-            lo,
-            hi,
-            res,
-            cell,
-            start: count,
-            items,
+            cells: CellGrid::build(&boxes),
         }
     }
 
     /// Cells per axis.
     pub fn resolution(&self) -> [usize; 3] {
-        self.res
+        self.cells.res
     }
 
     /// Triangle references stored (a triangle counts once per cell it is listed in).
     pub fn references(&self) -> usize {
-        self.items.len()
+        self.cells.items.len()
     }
 
     /// The nearest hit with `t` in `(t_min, t_max)` among the triangles `accept` admits.
@@ -125,26 +80,27 @@ impl Grid {
     ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut limit = t_max;
-        self.walk(ray, t_min.max(0.0), t_max, |items, t_exit| {
-            for &p in items {
-                if !accept(p) {
-                    continue;
+        self.cells
+            .walk(ray, t_min.max(0.0), t_max, |items, t_exit| {
+                for &p in items {
+                    if !accept(p) {
+                        continue;
+                    }
+                    let tri = &self.triangles[p as usize];
+                    if let Some(h) = intersect_triangle(ray.origin, ray.dir, tri, t_min, limit) {
+                        limit = h.t;
+                        best = Some(Hit {
+                            t: h.t,
+                            prim: p,
+                            u: h.u,
+                            v: h.v,
+                            front: h.front,
+                        });
+                    }
                 }
-                let tri = &self.triangles[p as usize];
-                if let Some(h) = intersect_triangle(ray.origin, ray.dir, tri, t_min, limit) {
-                    limit = h.t;
-                    best = Some(Hit {
-                        t: h.t,
-                        prim: p,
-                        u: h.u,
-                        v: h.v,
-                        front: h.front,
-                    });
-                }
-            }
-            // Stop once the nearest hit lies before this cell's exit.
-            best.is_some_and(|b| b.t <= t_exit)
-        });
+                // Stop once the nearest hit lies before this cell's exit.
+                best.is_some_and(|b| b.t <= t_exit)
+            });
         best
     }
 
@@ -157,7 +113,7 @@ impl Grid {
         accept: impl Fn(u32) -> bool,
     ) -> bool {
         let mut found = false;
-        self.walk(ray, t_min.max(0.0), t_max, |items, _| {
+        self.cells.walk(ray, t_min.max(0.0), t_max, |items, _| {
             found = items.iter().any(|&p| {
                 accept(p)
                     && intersect_triangle(
@@ -173,10 +129,83 @@ impl Grid {
         });
         found
     }
+}
+
+impl CellGrid {
+    /// Builds the grid over item boxes `(lo, hi)`; item ids are indices into `boxes`.
+    pub fn build(boxes: &[(DVec3, DVec3)]) -> CellGrid {
+        let n = boxes.len();
+        let (mut blo, mut bhi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for (a, b) in boxes {
+            blo = blo.min(*a);
+            bhi = bhi.max(*b);
+        }
+        let (lo, hi) = if n == 0 || !(blo.is_finite() && bhi.is_finite()) {
+            (DVec3::ZERO, DVec3::ONE)
+        } else {
+            let pad = ((bhi - blo).length() * 1e-6).max(1e-300);
+            (blo - DVec3::splat(pad), bhi + DVec3::splat(pad))
+        };
+        let extent = hi - lo;
+        let volume = extent.x * extent.y * extent.z;
+        let k = ((n as f64 / DENSITY) / volume).cbrt();
+        let res =
+            [extent.x, extent.y, extent.z].map(|e| ((e * k).ceil() as usize).clamp(1, MAX_RES));
+        let cell = extent / DVec3::new(res[0] as f64, res[1] as f64, res[2] as f64);
+        let pad = extent.length() * PAD;
+        let cells = res[0] * res[1] * res[2];
+        let idx = |p: DVec3, a: usize| {
+            (((p[a] - lo[a]) / cell[a]).floor().max(0.0) as usize).min(res[a] - 1)
+        };
+        let each = |(blo, bhi): &(DVec3, DVec3), f: &mut dyn FnMut(usize)| {
+            let (a, b) = (*blo - DVec3::splat(pad), *bhi + DVec3::splat(pad));
+            for z in idx(a, 2)..=idx(b, 2) {
+                for y in idx(a, 1)..=idx(b, 1) {
+                    for x in idx(a, 0)..=idx(b, 0) {
+                        f((z * res[1] + y) * res[0] + x);
+                    }
+                }
+            }
+        };
+        let mut count = vec![0u32; cells + 1];
+        for b in boxes {
+            each(b, &mut |c| count[c + 1] += 1);
+        }
+        for c in 0..cells {
+            count[c + 1] += count[c];
+        }
+        let mut fill = count.clone();
+        let mut items = vec![0u32; count[cells] as usize];
+        for (p, b) in boxes.iter().enumerate() {
+            each(b, &mut |c| {
+                items[fill[c] as usize] = p as u32;
+                fill[c] += 1;
+            });
+        }
+        CellGrid {
+            lo,
+            hi,
+            res,
+            cell,
+            start: count,
+            items,
+        }
+    }
+
+    /// Cells per axis.
+    pub fn resolution(&self) -> [usize; 3] {
+        self.res
+    }
 
     /// Visits the cells `ray` crosses within `[t_min, t_max]` in order, calling `visit(items,
     /// t_exit)` until it returns true.
-    fn walk(&self, ray: &Ray, t_min: f64, t_max: f64, mut visit: impl FnMut(&[u32], f64) -> bool) {
+    pub fn walk(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        mut visit: impl FnMut(&[u32], f64) -> bool,
+    ) {
         if self.items.is_empty()
             || t_min >= t_max
             || t_min.is_nan()

@@ -384,7 +384,7 @@ pub struct Renderer<'a> {
     emitters: Vec<Emitter>,
     options: RenderOptions,
     spheres: Vec<SpecularSphere>,
-    sphere_bvh: sphere::SphereBvh,
+    sphere_index: sphere::SphereIndex,
     max_depth: u32,
     min_weight: f64,
 }
@@ -402,7 +402,7 @@ impl<'a> Renderer<'a> {
             emitters: Emitter::all(solved),
             options,
             spheres: Vec::new(),
-            sphere_bvh: sphere::SphereBvh::default(),
+            sphere_index: sphere::SphereIndex::default(),
             max_depth: whitted::MAX_DEPTH,
             min_weight: whitted::MIN_WEIGHT,
         })
@@ -423,7 +423,7 @@ impl<'a> Renderer<'a> {
             s.check(i)?;
         }
         let geometry: Vec<Sphere> = spheres.iter().map(|s| s.sphere).collect();
-        self.sphere_bvh = sphere::SphereBvh::build(&geometry);
+        self.sphere_index = sphere::SphereIndex::build(&geometry, self.options.accel);
         self.spheres = spheres;
         self.max_depth = max_depth;
         self.min_weight = min_weight;
@@ -452,7 +452,7 @@ impl<'a> Renderer<'a> {
     ) -> Sample {
         let hit = self.trace.closest_hit(ray, 0.0, f64::INFINITY);
         let t_mesh = hit.map_or(f64::INFINITY, |h| h.t);
-        let nearest = self.sphere_bvh.closest(ray, t_mesh, |k, limit| {
+        let nearest = self.sphere_index.closest(ray, t_mesh, |k, limit| {
             let s = &self.spheres[k];
             match from {
                 // Leaving a convex sphere from outside: it cannot be hit again.
@@ -721,6 +721,67 @@ impl<'a> Renderer<'a> {
             shadow,
             shadow_per_s: shadow as f64 / shadow_s.max(1e-9),
         }
+    }
+}
+
+impl Renderer<'_> {
+    /// Times rays against the specular spheres alone (the sphereflake benchmark): one
+    /// closest-hit primary ray per pixel centre, then from each sphere hit one shadow ray
+    /// toward `light` (nearest-hit query bounded by the light's distance). None without
+    /// spheres.
+    pub fn sphere_throughput(&self, camera: &Camera, light: DVec3) -> Option<RayThroughput> {
+        if self.spheres.is_empty() {
+            return None;
+        }
+        let (w, h) = (camera.width, camera.height);
+        let nearest = |ray: &Ray, t_max: f64| {
+            self.sphere_index.closest(ray, t_max, |k, limit| {
+                self.spheres[k].sphere.intersect(ray, 0.0, limit)
+            })
+        };
+        let t = Instant::now();
+        let hits: Vec<Option<(usize, DVec3)>> = (0..w * h)
+            .into_par_iter()
+            .map(|k| {
+                let ray = camera.ray(f64::from(k % w) + 0.5, f64::from(k / w) + 0.5);
+                nearest(&ray, f64::INFINITY).map(|(s, t)| (s, ray.at(t)))
+            })
+            .collect();
+        let primary_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let shadow: u64 = hits
+            .par_iter()
+            .map(|hit| {
+                let Some((k, p)) = *hit else { return 0 };
+                let s = &self.spheres[k].sphere;
+                let to = light - p;
+                let dist = to.length();
+                if dist == 0.0 {
+                    return 0;
+                }
+                let dir = to / dist;
+                let scale = s.center.abs().max_element() + s.radius;
+                let origin = crate::trace::offset_ray_origin(p, s.normal(p), dir, scale);
+                let _ = std::hint::black_box(nearest(&Ray::new(origin, dir), dist));
+                1
+            })
+            .sum();
+        let shadow_s = t.elapsed().as_secs_f64();
+        let primary = u64::from(w) * u64::from(h);
+        Some(RayThroughput {
+            accel: self.options.accel,
+            primary,
+            primary_per_s: primary as f64 / primary_s.max(1e-9),
+            shadow,
+            shadow_per_s: shadow as f64 / shadow_s.max(1e-9),
+        })
+    }
+
+    /// The centroid of the first emitting patch (a light position for benchmarks), if any.
+    pub fn first_emitter_centroid(&self) -> Option<DVec3> {
+        self.emitters
+            .first()
+            .map(|e| self.solved.mesh.patches[e.patch as usize].centroid)
     }
 }
 

@@ -14,6 +14,8 @@
 
 use glam::DVec3;
 
+use super::grid::CellGrid;
+use super::Accel;
 use crate::sampling::orthonormal_basis;
 use crate::trace::Ray;
 
@@ -201,6 +203,64 @@ impl SphereBvh {
     }
 }
 
+/// The sphere index of the renderer: a [`SphereBvh`] or a uniform grid over the spheres'
+/// boxes (`--accel`).
+#[derive(Clone, Debug)]
+pub enum SphereIndex {
+    Bvh(SphereBvh),
+    Grid(CellGrid),
+}
+
+impl Default for SphereIndex {
+    fn default() -> Self {
+        SphereIndex::Bvh(SphereBvh::default())
+    }
+}
+
+impl SphereIndex {
+    /// Builds the structure `accel` names over `spheres`.
+    pub fn build(spheres: &[Sphere], accel: Accel) -> SphereIndex {
+        match accel {
+            Accel::Bvh => SphereIndex::Bvh(SphereBvh::build(spheres)),
+            Accel::Grid => {
+                let boxes: Vec<(DVec3, DVec3)> = spheres
+                    .iter()
+                    .map(|s| {
+                        let r = DVec3::splat(s.radius);
+                        (s.center - r, s.center + r)
+                    })
+                    .collect();
+                SphereIndex::Grid(CellGrid::build(&boxes))
+            }
+        }
+    }
+
+    /// As [`SphereBvh::closest`].
+    pub fn closest(
+        &self,
+        ray: &Ray,
+        t_max: f64,
+        mut hit: impl FnMut(usize, f64) -> Option<f64>,
+    ) -> Option<(usize, f64)> {
+        match self {
+            SphereIndex::Bvh(b) => b.closest(ray, t_max, hit),
+            SphereIndex::Grid(g) => {
+                let mut best: Option<(usize, f64)> = None;
+                g.walk(ray, 0.0, t_max, |items, t_exit| {
+                    for &k in items {
+                        let limit = best.map_or(t_max, |b| b.1);
+                        if let Some(t) = hit(k as usize, limit) {
+                            best = Some((k as usize, t));
+                        }
+                    }
+                    best.is_some_and(|b| b.1 <= t_exit)
+                });
+                best
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -232,6 +292,7 @@ mod tests {
     fn sphere_bvh_finds_the_brute_force_nearest_hit() {
         let flake = sphereflake(DVec3::ZERO, 1.0, DVec3::Z, 2);
         let bvh = SphereBvh::build(&flake);
+        let grid = SphereIndex::build(&flake, Accel::Grid);
         let mut hits = 0;
         for k in 0..3000 {
             let mut r = crate::sampling::Pcg32::new(9, k);
@@ -251,6 +312,10 @@ mod tests {
                 flake[i].intersect(&ray, 0.0, limit)
             });
             assert_eq!(brute, fast, "ray {k}");
+            let gridded = grid.closest(&ray, f64::INFINITY, |i, limit| {
+                flake[i].intersect(&ray, 0.0, limit)
+            });
+            assert_eq!(brute, gridded, "grid, ray {k}");
             hits += usize::from(brute.is_some());
         }
         assert!(hits > 100, "only {hits} hits");
