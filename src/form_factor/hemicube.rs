@@ -59,7 +59,9 @@
 //! sum. Buffers are per thread and reused; rows do not depend on the thread that computes them.
 
 use std::cell::RefCell;
+use std::collections::HashMap;
 use std::f64::consts::PI;
+use std::sync::Mutex;
 
 use glam::{DVec2, DVec3};
 use meshing::Mesh;
@@ -140,6 +142,9 @@ pub struct Hemicube<'m> {
     side_weights: Vec<f64>,
     /// Per patch, the largest distance from its centroid to a corner.
     radius: Vec<f64>,
+    /// `A_i F_ij` of touching near pairs by unordered pair `(min, max)`: the exact kernel is
+    /// computed once per pair (in a canonical order, so both rows get the same bits).
+    touching: Mutex<HashMap<(u32, u32), f64>>,
 }
 
 impl<'m> Hemicube<'m> {
@@ -186,6 +191,7 @@ impl<'m> Hemicube<'m> {
             top_weights,
             side_weights,
             radius,
+            touching: Mutex::new(HashMap::new()),
         })
     }
 
@@ -373,6 +379,31 @@ impl<'m> Hemicube<'m> {
         (total, edge)
     }
 
+    /// `F_ij` of a touching pair by the exact kernel, equal bit for bit to
+    /// [`analytic::polygon_to_polygon`], the pair's `A_i F_ij` computed once per pair.
+    fn touching_kernel(&self, i: usize, j: usize, shooter: &[DVec3], receiver: &[DVec3]) -> f64 {
+        let key = (i.min(j) as u32, i.max(j) as u32);
+        // A poisoned lock only means another row panicked; the map itself stays valid.
+        let cached = self.touching.lock().map_or_else(
+            |e| e.into_inner().get(&key).copied(),
+            |m| m.get(&key).copied(),
+        );
+        let s = cached.unwrap_or_else(|| {
+            let s = analytic::area_times_form_factor(shooter, receiver, NEAR_FIELD_TOLERANCE).0;
+            match self.touching.lock() {
+                Ok(mut m) => m.insert(key, s),
+                Err(e) => e.into_inner().insert(key, s),
+            };
+            s
+        });
+        let area = analytic::polygon_area(shooter);
+        if area == 0.0 || s == 0.0 {
+            0.0
+        } else {
+            s / area
+        }
+    }
+
     /// The delta form factors of a face's pixels, row-major.
     fn face_weights(&self, face: Face) -> &[f64] {
         if face == Face::Top {
@@ -478,7 +509,7 @@ impl FormFactorMethod for Hemicube<'_> {
                 } else if touches(&shooter_poly, receiver, self.radius[i]) {
                     // Shared edges and vertices: the kernel's log singularity needs the
                     // exact contour integral.
-                    analytic::polygon_to_polygon(&shooter_poly, receiver, NEAR_FIELD_TOLERANCE).0
+                    self.touching_kernel(i, j, &shooter_poly, receiver)
                 } else {
                     // A shooter cut by the receiver's plane makes the integrand jump across
                     // the shooter; the higher order is kept there (see the module doc).
