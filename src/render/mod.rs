@@ -16,6 +16,11 @@
 //! | `gather_rays` | `gather`: hemisphere rays per sample | 64 | indirect noise ~ N^-1/2 |
 //! | `shadow_rays` | `gather`: shadow rays per emitter patch and sample | 4 | penumbra noise |
 //! | `seed` | seed of every pixel's stream | 1 | — |
+//! | `accel` | `bvh` ([`crate::trace`]) or `grid` ([`grid`], 3D-DDA) for mesh and spheres | `bvh` | time only |
+//!
+//! Specular spheres ([`whitted`], [`sphere`]; scene key `spheres` read by [`extras`], or the
+//! CLI's `--sphere`/`--sphereflake`) are seen by the camera through a Whitted ray tree; they are
+//! not part of the radiosity pass. [`false_color`] draws luminance on a log scale with a legend.
 //!
 //! The per-pixel standard error ([`Rendered::std_error`]) is the gather's own estimate (see
 //! [`gather`]), combined over samples as `sqrt(sum_s var_s) / spp`; it does not include the

@@ -174,8 +174,12 @@ impl SphereBvh {
         }
         let inv = DVec3::ONE / ray.dir;
         let mut best: Option<(usize, f64)> = None;
-        let mut stack = vec![0usize];
-        while let Some(i) = stack.pop() {
+        // Median splits halve the sphere count per level: depth <= log2(n) + 1 < 64.
+        let mut stack = [0usize; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let i = stack[top];
             let node = self.nodes[i];
             let limit = best.map_or(t_max, |b| b.1);
             let t0 = (node.lo - ray.origin) * inv;
@@ -195,8 +199,9 @@ impl SphereBvh {
                     }
                 }
             } else {
-                stack.push(node.start as usize);
-                stack.push(i + 1);
+                stack[top] = node.start as usize;
+                stack[top + 1] = i + 1;
+                top += 2;
             }
         }
         best
