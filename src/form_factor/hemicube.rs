@@ -54,9 +54,26 @@
 //! | `analytic_kernel` | exact point kernel times visible fraction for every seen receiver | true | removes aliasing of unoccluded receivers; one point-to-polygon per seen receiver |
 //! | `shooter_samples` | sub-hemicubes: `s^2` eye points per fan triangle of the shooter | 1 | visibility and point-to-area error across the shooter; time ~ s^2 |
 //!
-//! Cost per row: one transform per mesh vertex, a clip per (patch, face) pair surviving a
-//! frustum outcode test, `O(covered pixels)` depth tests, and `3 res^2` pixels to clear and
-//! sum. Buffers are per thread and reused; rows do not depend on the thread that computes them.
+//! Near-field quadrature: the exact area kernel is a Duffy-collapsed Gauss-Legendre rule over
+//! the shooter's triangles, `4 x 4` points per triangle for receivers within 2 shooter
+//! diameters (or whose plane cuts the shooter), `3 x 3` beyond, both within 1e-5 relative of
+//! the exact kernel at gaps of at least one diameter (unit tests); touching pairs get
+//! [`super::analytic::polygon_to_polygon`], computed once per unordered pair.
+//!
+//! Depth is stored as `f32` inverse depth packed with the item id in one `u64` per pixel (the
+//! nearest surface is the largest key): half the memory traffic of an `f64` z-buffer plus ids.
+//! Its 2^-24 relative resolution only matters where two different surfaces come that close
+//! in depth at a pixel centre: along contact lines, i.e. at receivers' boundary pixels, whose
+//! weight the error estimate already counts.
+//!
+//! Cost per row: one transform and frustum outcode per mesh vertex, a clip per (patch, face)
+//! pair not rejected by its corners' outcodes (none if all corners are inside),
+//! `O(covered pixels)` depth tests, `3 res^2` pixels to clear and sum (by runs of one
+//! receiver), one point kernel per seen receiver and 9 or 16 per shooter triangle for each
+//! near receiver. Measured on the 4132-patch Cornell box (`max_edge` 29 mm, res 256,
+//! defaults): 19.5 M instructions per row (callgrind), against 35 M before the packed buffer,
+//! outcodes, run sums and allocation-free kernels. Buffers are per thread and reused; rows do
+//! not depend on the thread that computes them.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
