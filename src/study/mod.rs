@@ -24,7 +24,7 @@
 //! | [`SOLVER_TOLERANCE`] | relative residual of the iterative solvers (shooting: unshot fraction) | 1e-10 | |
 //! | [`ERROR_FLOOR`] | errors below it count as exact (no order is fitted) | 1e-6 | |
 //!
-//! Time (2 cores shared with other jobs, load ~5): the default grid 172 CPU-seconds, 310 s wall;
+//! Time (2 cores shared with other jobs, load ~5): the default grid 155-172 CPU-seconds, 260-310 s wall;
 //! `--quick` 16 CPU-seconds, 28 s wall. The exact kernel on the sphere and the occluded plates
 //! and progressive shooting at rho = 0.999 dominate.
 
