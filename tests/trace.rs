@@ -3,7 +3,9 @@
 
 use glam::{DMat3, DVec2, DVec3};
 use radiosity::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
-use radiosity::trace::{cornell_like_box, intersect_triangle, Bvh, Hit, Ray, TraceMesh};
+use radiosity::trace::{
+    cornell_like_box, intersect_triangle, sample_queries, Bvh, Hit, Ray, TraceMesh, OFFSET_ULPS,
+};
 
 fn random_unit(rng: &mut Pcg32) -> DVec3 {
     loop {
@@ -492,4 +494,80 @@ fn trace_mesh_maps_triangles_to_patches() {
     }
     let b = trace.bvh().bounds();
     assert!(b.min.abs_diff_eq(DVec3::ZERO, 0.0) && b.max.abs_diff_eq(DVec3::splat(5.5), 1e-12));
+}
+
+/// The benchmark's queries are the same for any thread count and are what they claim (unit
+/// directions into the front hemisphere, origins within the offset of a point on their patch),
+/// and on them the BVH's closest-hit, any-hit and visibility agree with brute force.
+#[test]
+fn benchmark_queries_are_valid_and_the_bvh_agrees_with_brute_force_on_them() {
+    let mesh = cornell_like_box(0.5);
+    let trace = TraceMesh::new(&mesh);
+    let tris = cornell_triangles(&mesh);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool")
+            .install(|| sample_queries(&trace, 5000, 3))
+    };
+    let queries = run(1);
+    assert_eq!(queries.len(), 5000);
+    assert_eq!(queries, run(2), "queries depend on the thread count");
+    let offset = OFFSET_ULPS * f64::EPSILON * trace.bvh().error_scale();
+    let on_patch = |x: DVec3, i: u32| {
+        let patch = &mesh.patches[i as usize];
+        let corners = &patch.corners[..patch.corner_count as usize];
+        let lo = corners
+            .iter()
+            .fold(DVec3::INFINITY, |a, &c| a.min(mesh.vertices[c as usize]));
+        let hi = corners.iter().fold(DVec3::NEG_INFINITY, |a, &c| {
+            a.max(mesh.vertices[c as usize])
+        });
+        (x - patch.centroid).dot(patch.normal).abs() < 1e-12
+            && x.cmpge(lo - 1e-12).all()
+            && x.cmple(hi + 1e-12).all()
+    };
+    let mut hits = 0;
+    let mut visible = 0;
+    for (k, q) in queries.iter().enumerate() {
+        let n = mesh.patches[q.patch_p as usize].normal;
+        assert!(
+            (q.ray.dir.length() - 1.0).abs() < 1e-12 && q.ray.dir.dot(n) >= 0.0,
+            "query {k}: {q:?}"
+        );
+        assert!(
+            (q.ray.origin - q.p).length() <= 1.01 * offset,
+            "query {k}: {q:?}"
+        );
+        assert!(on_patch(q.p, q.patch_p), "query {k}: p off its patch {q:?}");
+        assert!(on_patch(q.q, q.patch_q), "query {k}: q off its patch {q:?}");
+        assert_agrees(trace.bvh(), &tris, &q.ray, 0.0, f64::INFINITY);
+        hits += brute_force(&tris, &q.ray, 0.0, f64::INFINITY).is_some() as usize;
+        // Visibility by brute force over the triangles of all other patches.
+        let d = q.q - q.p;
+        let dist = d.length();
+        let eps = OFFSET_ULPS * f64::EPSILON * trace.bvh().error_scale();
+        let want = dist <= 2.0 * eps || {
+            let ray = Ray::new(q.p, d / dist);
+            !tris.iter().enumerate().any(|(prim, t)| {
+                let patch = trace.patch_of(prim as u32);
+                patch != q.patch_p
+                    && patch != q.patch_q
+                    && intersect_triangle(ray.origin, ray.dir, t, eps, dist - eps).is_some()
+            })
+        };
+        assert_eq!(
+            trace.visible(q.p, q.patch_p, q.q, q.patch_q),
+            want,
+            "query {k}: {q:?}"
+        );
+        visible += want as usize;
+    }
+    // The box is open at the front: some rays escape, most hit.
+    assert!(hits > 2500 && hits < 5000, "{hits} of 5000 rays hit");
+    assert!(
+        visible > 500 && visible < 5000,
+        "{visible} of 5000 pairs visible"
+    );
 }
