@@ -189,7 +189,8 @@ struct RenderArgs {
 /// Image options of `render` (see radiosity::render's module doc).
 #[derive(Args, Debug, Clone)]
 struct ImageArgs {
-    /// Render mode: patches (flat), gouraud (interpolated) or gather (final gathering).
+    /// Render mode: patches (flat), gouraud (interpolated), gather (final gathering) or phong
+    /// (gather with interpolated vertex normals).
     #[arg(long, default_value = "gather")]
     mode: RenderMode,
     /// Acceleration structure of the render's rays: bvh or grid (uniform grid, 3D-DDA).

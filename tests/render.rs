@@ -235,7 +235,7 @@ fn cornell_box_renders_in_every_mode() {
             "red wall on the left, green on the right"
         );
         assert!(r.stats.primary_rays == 48 * 48, "{:?}", r.stats);
-        if mode != RenderMode::Gather {
+        if matches!(mode, RenderMode::Patches | RenderMode::Gouraud) {
             assert_eq!(r.stats.rms_std_error, 0.0, "{mode:?} has no sampling noise");
         }
     }
@@ -648,4 +648,89 @@ fn cli_reads_spheres_from_the_scene_file() {
         "{stderr}"
     );
     assert!(!bad_out.exists(), "output written for a bad sphere");
+}
+
+/// Phong mode shades with interpolated vertex normals: across the edge between two facets of
+/// a 16-sided prism (22.5 degrees apart, under the 30-degree crease angle, so they share
+/// vertices) the gathered radiance jumps with flat normals and is continuous with Phong
+/// normals. The prism is convex, the lamp reflects nothing and lies in front of both facets'
+/// planes (no shadow-terminator occlusion), so both values are exact (direct light only). On
+/// flat surfaces Phong mode equals gather mode.
+#[test]
+fn phong_normals_remove_facet_jumps() {
+    let sides = 16;
+    let ring: Vec<[f64; 2]> = (0..sides)
+        .map(|k| {
+            let a = std::f64::consts::TAU * f64::from(k) / f64::from(sides);
+            [a.cos(), a.sin()]
+        })
+        .collect();
+    let faces: Vec<String> = (0..sides as usize)
+        .map(|k| {
+            let (p, q) = (ring[k], ring[(k + 1) % sides as usize]);
+            // Counter-clockwise seen from outside: bottom p, bottom q, top q, top p.
+            format!(
+                "[[{},0,{}],[{},2,{}],[{},2,{}],[{},0,{}]]",
+                p[0], p[1], p[0], p[1], q[0], q[1], q[0], q[1]
+            )
+        })
+        .collect();
+    let text = format!(
+        r#"{{"name": "prism",
+  "materials": {{"w": {{"reflectance": [0.5, 0.5, 0.5]}},
+                 "lamp": {{"reflectance": [0, 0, 0], "emission": [10, 10, 10]}}}},
+  "surfaces": [
+    {{"name": "prism", "material": "w", "faces": [{}]}},
+    {{"name": "lamp", "material": "lamp", "polygon": [[2.53,3,1.25],[3.53,3,1.25],[3.53,3,2.25],[2.53,3,2.25]]}}
+  ],
+  "meshing": {{"max_edge": 0.5}}
+}}"#,
+        faces.join(", ")
+    );
+    let dir = common::tempdir();
+    let scene = common::load(&common::write(dir.path(), "prism.json", &text));
+    let solved = common::solve(&scene, &SolveOptions::default());
+    let at = |mode: RenderMode, k: usize, s: f64| {
+        let (p, q) = (ring[k], ring[(k + 1) % sides as usize]);
+        let point = DVec3::new(p[0] + s * (q[0] - p[0]), 1.0, p[1] + s * (q[1] - p[1]));
+        let v = DVec3::new(q[0], 0.0, q[1]);
+        let origin = point + 3.0 * v.normalize();
+        let r = Renderer::new(&solved, options(mode)).expect("valid options");
+        r.radiance(
+            &Ray::new(origin, (point - origin).normalize()),
+            &mut Pcg32::new(1, 0),
+        )
+        .radiance[0]
+    };
+    // Facets 1 and 2 share the vertex column at ring[2]; sample just either side of it.
+    for (mode, continuous) in [(RenderMode::Gather, false), (RenderMode::Phong, true)] {
+        let (a, b) = (at(mode, 1, 0.999), at(mode, 2, 0.001));
+        let jump = (a - b).abs() / (0.5 * (a + b));
+        assert!(a > 0.0 && b > 0.0, "{mode:?}: lit facets {a} {b}");
+        if continuous {
+            assert!(
+                jump < 2e-3,
+                "{mode:?}: jump {jump:.4} across the facet edge ({a} vs {b})"
+            );
+        } else {
+            assert!(
+                jump > 0.02,
+                "{mode:?}: flat normals should jump, got {jump:.4}"
+            );
+        }
+    }
+    // Flat surfaces: Phong and gather agree.
+    let (_, plate) = plate_scene(0.0, 0.25);
+    let eye = DVec3::new(0.3, 0.7, -3.0);
+    let ray = Ray::new(eye, (DVec3::new(0.4, 0.0, 0.2) - eye).normalize());
+    let g = Renderer::new(&plate, options(RenderMode::Gather)).unwrap();
+    let p = Renderer::new(&plate, options(RenderMode::Phong)).unwrap();
+    let (lg, lp) = (
+        g.radiance(&ray, &mut Pcg32::new(1, 0)).radiance[0],
+        p.radiance(&ray, &mut Pcg32::new(1, 0)).radiance[0],
+    );
+    assert!(
+        (lg - lp).abs() <= 1e-12 * lg,
+        "flat: gather {lg} vs phong {lp}"
+    );
 }

@@ -23,6 +23,10 @@
 //!
 //! | parameter | meaning | default | effect |
 //! |---|---|---|---|
+//! Phong mode (Phong 1975) runs the same gather with the shading normal interpolated from the
+//! per-vertex normals (area-weighted patch normals around each vertex; vertices are split at
+//! creases, so the normals are crease-angle vertex normals) in place of the patch normal.
+//!
 //! | `gather_rays` | cosine-weighted rays per visible point | 64 | indirect noise ~ N^-1/2; time ~ N |
 //! | `shadow_rays` | shadow rays per emitter patch | 4 | penumbra noise ~ S^-1/2; time ~ S x emitter patches |
 
@@ -31,7 +35,7 @@ use std::f64::consts::PI;
 use glam::{DVec2, DVec3};
 
 use super::gouraud::SurfacePoint;
-use super::{Sample, Tracer};
+use super::{RenderOptions, Sample, Tracer};
 use crate::form_factor::analytic::point_to_polygon;
 use crate::pipeline::Solved;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
@@ -105,11 +109,12 @@ pub(crate) fn gather(
     solved: &Solved,
     trace: &Tracer,
     emitters: &[Emitter],
-    gather_rays: u32,
-    shadow_rays: u32,
+    options: &RenderOptions,
     sp: &SurfacePoint,
+    shading_normal: Option<DVec3>,
     rng: &mut Pcg32,
 ) -> Sample {
+    let (gather_rays, shadow_rays) = (options.gather_rays, options.shadow_rays);
     let mut out = Sample::default();
     if !sp.front {
         return out;
@@ -121,7 +126,9 @@ pub(crate) fn gather(
     if rho.iter().all(|&r| r <= 0.0) {
         return out;
     }
-    let n = solved.mesh.patches[i].normal;
+    // The geometric normal places ray origins; the shading normal (Phong mode) weighs light.
+    let geometric = solved.mesh.patches[i].normal;
+    let n = shading_normal.unwrap_or(geometric);
     let x = sp.point;
 
     let mut h_direct = [0.0; 3];
@@ -170,7 +177,7 @@ pub(crate) fn gather(
     for _ in 0..gather_rays {
         let local = cosine_hemisphere(DVec2::new(rng.next_f64(), rng.next_f64()));
         let dir = (local.x * t + local.y * b + local.z * n).normalize();
-        let ray = Ray::new(trace.offset_origin(x, n, dir), dir);
+        let ray = Ray::new(trace.offset_origin(x, geometric, dir), dir);
         out.gather_rays += 1;
         let Some(hit) = trace.closest_hit_except(&ray, 0.0, f64::INFINITY, sp.patch) else {
             continue;

@@ -2,8 +2,9 @@
 //! mode that turns the radiosity solution into radiance `L` (W/(m^2 sr)).
 //!
 //! Modes ([`RenderMode`]): `patches` (flat `B_i / pi`), `gouraud` (interpolated per-vertex
-//! radiosity, Gouraud 1971) — both in [`gouraud`] — and `gather` (default; final gathering,
-//! Reichert 1992, with exact direct light, in [`gather`]). A pixel is the mean of `spp`
+//! radiosity, Gouraud 1971) — both in [`gouraud`] — `gather` (default; final gathering,
+//! Reichert 1992, with exact direct light, in [`gather`]) and `phong` (the gather shaded with
+//! interpolated vertex normals, Phong 1975). A pixel is the mean of `spp`
 //! samples: the pixel centre for `spp = 1`, else jittered stratified points (an `m x m` grid
 //! with `m = ceil(sqrt(spp))`, strata visited in a fixed order, one uniform point in each).
 //! The image is rendered in 16 x 16 tiles in parallel; every pixel's random stream is
@@ -69,23 +70,31 @@ pub enum RenderMode {
     /// Final gathering with exact direct light.
     #[default]
     Gather,
+    /// Final gathering with interpolated (Phong) vertex normals for shading.
+    Phong,
 }
 
 impl RenderMode {
-    pub const ALL: [RenderMode; 3] = [RenderMode::Patches, RenderMode::Gouraud, RenderMode::Gather];
+    pub const ALL: [RenderMode; 4] = [
+        RenderMode::Patches,
+        RenderMode::Gouraud,
+        RenderMode::Gather,
+        RenderMode::Phong,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             RenderMode::Patches => "patches",
             RenderMode::Gouraud => "gouraud",
             RenderMode::Gather => "gather",
+            RenderMode::Phong => "phong",
         }
     }
 }
 
 /// A name that is not a [`RenderMode`].
 #[derive(Debug, thiserror::Error)]
-#[error("unknown render mode `{name}` (expected patches, gouraud or gather)")]
+#[error("unknown render mode `{name}` (expected patches, gouraud, gather or phong)")]
 pub struct UnknownRenderMode {
     pub name: String,
 }
@@ -316,7 +325,7 @@ impl RenderStats {
     pub fn summary_line(&self) -> String {
         let o = &self.options;
         let knobs = match o.mode {
-            RenderMode::Gather => format!(
+            RenderMode::Gather | RenderMode::Phong => format!(
                 ", {} gather rays, {} shadow rays/emitter patch",
                 o.gather_rays, o.shadow_rays
             ),
@@ -388,6 +397,8 @@ pub struct Renderer<'a> {
     trace: Tracer,
     emitters: Vec<Emitter>,
     options: RenderOptions,
+    /// Unit per-vertex normals (Phong mode only).
+    vertex_normals: Vec<[f64; 3]>,
     spheres: Vec<SpecularSphere>,
     sphere_index: sphere::SphereIndex,
     max_depth: u32,
@@ -406,6 +417,22 @@ impl<'a> Renderer<'a> {
             trace: Tracer::new(&solved.mesh, options.accel),
             emitters: Emitter::all(solved),
             options,
+            vertex_normals: if options.mode == RenderMode::Phong {
+                let normals: Vec<[f64; 3]> = solved
+                    .mesh
+                    .patches
+                    .iter()
+                    .map(|p| p.normal.to_array())
+                    .collect();
+                solved
+                    .mesh
+                    .vertex_average(&normals)
+                    .into_iter()
+                    .map(|n| DVec3::from_array(n).normalize_or_zero().to_array())
+                    .collect()
+            } else {
+                Vec::new()
+            },
             spheres: Vec::new(),
             sphere_index: sphere::SphereIndex::default(),
             max_depth: whitted::MAX_DEPTH,
@@ -487,15 +514,20 @@ impl<'a> Renderer<'a> {
                 radiance: gouraud::gouraud_radiance(self.solved, &sp),
                 ..Sample::default()
             },
-            RenderMode::Gather => gather::gather(
-                self.solved,
-                &self.trace,
-                &self.emitters,
-                self.options.gather_rays,
-                self.options.shadow_rays,
-                &sp,
-                rng,
-            ),
+            RenderMode::Gather | RenderMode::Phong => {
+                let shading = (self.options.mode == RenderMode::Phong)
+                    .then(|| DVec3::from_array(sp.interpolate(&self.vertex_normals)))
+                    .and_then(|n| n.try_normalize());
+                gather::gather(
+                    self.solved,
+                    &self.trace,
+                    &self.emitters,
+                    &self.options,
+                    &sp,
+                    shading,
+                    rng,
+                )
+            }
         }
     }
 
