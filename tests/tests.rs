@@ -17,6 +17,8 @@ mod cornell;
 mod cornell_solution;
 // Form factors against closed forms (Howell's catalog), reciprocity, closure, occlusion.
 mod form_factors;
+// The three form-factor methods agree through the whole pipeline.
+mod methods_agree;
 // Solvers agree with each other and survive the hard cases.
 mod solvers;
 // Exports read back by independent readers.

@@ -227,7 +227,11 @@ impl<'m> Hemicube<'m> {
     }
 
     /// Rasterises the hemicube at `eye` for shooter `i` into the scratch buffer.
-    fn rasterize(&self, i: usize, eye: DVec3, frame: &Frame, s: &mut Scratch) {
+    ///
+    /// With `s.cover` sized to the patch count, also adds `eye_weight` times the delta form
+    /// factors of every pixel each front-facing receiver covers, nearer surfaces or not: its
+    /// unoccluded pixel coverage, for the visible fraction of the analytic-kernel correction.
+    fn rasterize(&self, i: usize, eye: DVec3, eye_weight: f64, frame: &Frame, s: &mut Scratch) {
         let res = self.options.resolution;
         s.pixels.fill(EMPTY);
         // Near plane: anything closer to the eye than this is ignored (it covers no pixel
@@ -304,12 +308,18 @@ impl<'m> Hemicube<'m> {
                 };
                 let (w, h) = face.size(res);
                 let offset = face.offset(res);
+                let want_cover = id != ABSORBED && !s.cover.is_empty();
                 let target = Target {
                     pixels: &mut s.pixels[offset..offset + w * h],
                     width: w,
                     height: h,
+                    weights: if want_cover {
+                        self.face_weights(face)
+                    } else {
+                        &[]
+                    },
                 };
-                let rect = scan_convex(
+                let (rect, covered) = scan_convex(
                     &screen[..poly.len()],
                     &plane,
                     id,
@@ -317,6 +327,9 @@ impl<'m> Hemicube<'m> {
                     &mut s.span_lo,
                     &mut s.span_hi,
                 );
+                if want_cover {
+                    s.cover[j] += eye_weight * covered;
+                }
                 if let Some(rect) = rect.filter(|_| id != ABSORBED) {
                     s.drawn.push((id, face, rect));
                 }
@@ -467,13 +480,22 @@ impl FormFactorMethod for Hemicube<'_> {
         );
         SCRATCH.with(|cell| {
             let mut s = cell.borrow_mut();
-            s.prepare(self.options.resolution, if eyes.len() > 1 { n } else { 0 });
+            let n_cover = if self.options.analytic_kernel || self.options.near_field_factor > 0.0 {
+                n
+            } else {
+                0
+            };
+            s.prepare(
+                self.options.resolution,
+                if eyes.len() > 1 { n } else { 0 },
+                n_cover,
+            );
             // One eye point: the boundary weight of the largest entry is read off the last
             // raster at the end; several: every receiver's is accumulated per raster.
             let several = eyes.len() > 1;
             let mut edge = std::mem::take(&mut s.edge);
             for &(eye, weight) in &eyes {
-                self.rasterize(i, eye, &frame, &mut s);
+                self.rasterize(i, eye, weight, &frame, &mut s);
                 self.accumulate(&s, weight, out);
                 if several {
                     self.accumulate_edges(&s, weight, &mut edge);
@@ -514,9 +536,16 @@ impl FormFactorMethod for Hemicube<'_> {
                     .iter()
                     .map(|&(e, w)| w * point_kernel(e, shooter.normal, receiver))
                     .sum();
-                // The visible fraction the hemicube saw; with no unoccluded point value to
-                // compare against (receiver grazing the eye points' horizon), assume visible.
-                let visible = if point > 1e-12 {
+                // The visible fraction the hemicube saw: pixels won in the depth test over
+                // pixels covered, both as delta form factors, so an unoccluded receiver is
+                // exactly 1 whatever its aliasing (a ratio to the exact point value would be
+                // biased low by the clamp, losing closure). A receiver that covers no pixel
+                // centre falls back to that ratio (0 if no pixel saw it); with no unoccluded
+                // point value either (grazing the horizon), it is assumed visible.
+                let cover = s.cover.get(j).copied().unwrap_or(0.0);
+                let visible = if cover > 0.0 {
+                    (out[j] / cover).clamp(0.0, 1.0)
+                } else if point > 1e-12 {
                     (out[j] / point).clamp(0.0, 1.0)
                 } else {
                     1.0
@@ -775,6 +804,9 @@ struct Target<'a> {
     pixels: &'a mut [u64],
     width: usize,
     height: usize,
+    /// Delta form factors of the face's pixels, to sum the polygon's coverage (before the
+    /// depth test); empty: coverage not wanted.
+    weights: &'a [f64],
 }
 
 /// A pixel of the z-buffered item buffer: the inverse depth as `f32` bits in the high half (a
@@ -811,7 +843,7 @@ fn scan_convex(
     target: Target<'_>,
     lo: &mut [f64],
     hi: &mut [f64],
-) -> Option<Rect> {
+) -> (Option<Rect>, f64) {
     let (ymin, ymax) = pts
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
@@ -820,7 +852,7 @@ fn scan_convex(
     let row_start = |y: f64| ceil_index(y - 0.5, target.height);
     let (r0, r1) = (row_start(ymin), row_start(ymax));
     if r0 >= r1 {
-        return None;
+        return (None, 0.0);
     }
     lo[r0..r1].fill(f64::INFINITY);
     hi[r0..r1].fill(f64::NEG_INFINITY);
@@ -841,6 +873,7 @@ fn scan_convex(
         }
     }
     let w = target.width;
+    let mut covered = 0.0;
     let mut rect = Rect {
         rows: (r1, r0),
         cols: (w, 0),
@@ -855,6 +888,9 @@ fn scan_convex(
         }
         rect.rows = (rect.rows.0.min(r), r + 1);
         rect.cols = (rect.cols.0.min(c0), rect.cols.1.max(c1));
+        if !target.weights.is_empty() {
+            covered += target.weights[r * w + c0..r * w + c1].iter().sum::<f64>();
+        }
         let yc = r as f64 + 0.5;
         let row_base = plane.dy * yc + plane.c;
         let mut xc = c0 as f64 + 0.5;
@@ -864,7 +900,7 @@ fn scan_convex(
             xc += 1.0;
         }
     }
-    (rect.rows.0 < rect.rows.1).then_some(rect)
+    ((rect.rows.0 < rect.rows.1).then_some(rect), covered)
 }
 
 /// The pixel rows and columns (half-open) a scan conversion wrote to.
@@ -889,10 +925,12 @@ struct Scratch {
     span_hi: Vec<f64>,
     /// Boundary weight per receiver (several eye points only).
     edge: Vec<f64>,
+    /// Unoccluded pixel coverage per receiver (analytic-kernel correction only).
+    cover: Vec<f64>,
 }
 
 impl Scratch {
-    fn prepare(&mut self, res: usize, n: usize) {
+    fn prepare(&mut self, res: usize, n: usize, n_cover: usize) {
         if self.resolution != res {
             self.pixels = vec![EMPTY; 3 * res * res];
             self.span_lo = vec![0.0; res];
@@ -901,6 +939,8 @@ impl Scratch {
         }
         self.edge.clear();
         self.edge.resize(n, 0.0);
+        self.cover.clear();
+        self.cover.resize(n_cover, 0.0);
     }
 }
 
@@ -1291,6 +1331,7 @@ mod tests {
                     pixels: &mut pixels,
                     width: w,
                     height: h,
+                    weights: &[],
                 };
                 scan_convex(p, &plane, k as u32, t, lo, hi);
                 for (hit, key) in hits.iter_mut().zip(&pixels) {
