@@ -114,6 +114,10 @@ struct FormFactorArgs {
     /// Bytes the form-factor matrix may use (default: 3/4 of available memory).
     #[arg(long)]
     memory_budget: Option<u64>,
+    /// Store the form factors as a sparse (CSR) matrix, dropping entries below this value;
+    /// no dense matrix is held (the report gives what was dropped).
+    #[arg(long)]
+    sparse_threshold: Option<f64>,
     /// Patch budget: meshing refuses to make more (checked before allocating).
     #[arg(long, default_value_t = pipeline::DEFAULT_MAX_PATCHES)]
     max_patches: usize,
@@ -440,7 +444,13 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
             ..SolverOptions::default()
         },
         memory_budget: args.ff.memory_budget,
+        sparse_threshold: args.ff.sparse_threshold,
     };
+    if let Some(t) = options.sparse_threshold {
+        if !(t >= 0.0 && t.is_finite()) {
+            bail!("--sparse-threshold must be a finite number >= 0, got {t}");
+        }
+    }
     let bars = Bars {
         quiet: args.quiet,
         bar: Default::default(),

@@ -40,6 +40,8 @@ pub struct SolveOptions {
     pub solver_options: SolverOptions,
     /// Bytes the form-factor matrix may take; None: three quarters of the available memory.
     pub memory_budget: Option<u64>,
+    /// Store F as CSR, dropping entries below this (no dense matrix is ever held); None: dense.
+    pub sparse_threshold: Option<f64>,
 }
 
 impl Default for SolveOptions {
@@ -52,6 +54,7 @@ impl Default for SolveOptions {
             solver: SolverKind::GaussSeidel,
             solver_options: SolverOptions::default(),
             memory_budget: None,
+            sparse_threshold: None,
         }
     }
 }
@@ -108,8 +111,8 @@ pub struct FormFactorSummary {
     pub row_sum_max: Option<f64>,
     /// Monte Carlo: whether entries toward emitters came from the exact kernel.
     pub exact_emitters: bool,
-    /// "dense" or "on-demand".
-    pub storage: &'static str,
+    /// "dense", "sparse (...)" with its drop threshold and what was dropped, or "on-demand".
+    pub storage: String,
     /// Bytes held by the stored matrix (0 for rows on demand).
     pub bytes: u64,
 }
@@ -307,21 +310,34 @@ pub fn solve_scene(
         .collect();
     let method = form_factor::make_method(&options.form_factor, &mesh, &trace, &emitters)?;
     let on_demand = options.solver == SolverKind::Shooting;
-    let (dense, estimates) = if on_demand {
+    let (stored, estimates) = if on_demand {
         (None, Vec::new())
+    } else if let Some(threshold) = options.sparse_threshold {
+        progress.begin("form factors (sparse rows)", n as u64);
+        let done = std::sync::atomic::AtomicUsize::new(0);
+        let csr = solvers::CsrOperator::from_rows(n, threshold, &|i, out| {
+            method.row(i, out);
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if d % 64 == 0 {
+                progress.update(d as u64);
+            }
+        });
+        progress.end();
+        (Some(Stored::Sparse { csr, threshold }), Vec::new())
     } else {
         check_dense_budget(n, memory_budget(options))?;
         progress.begin("form factors", n as u64);
         let (m, e) = form_factor::compute_dense(method.as_ref(), &|d| progress.update(d as u64));
         progress.end();
-        (Some(m), e)
+        (Some(Stored::Dense(m)), e)
     };
     timings.form_factors = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
     let rows = OnDemandRows::new(method.as_ref());
-    let operator: &dyn FormFactorOperator = match &dense {
-        Some(m) => m,
+    let operator: &dyn FormFactorOperator = match &stored {
+        Some(Stored::Dense(m)) => m,
+        Some(Stored::Sparse { csr, .. }) => csr,
         None => &rows,
     };
     let problem = Problem::new(operator, &reflectance, &emission, &area)?;
@@ -356,9 +372,9 @@ pub fn solve_scene(
     timings.solve = t.elapsed().as_secs_f64();
 
     let radiosity = solution.radiosity.clone();
-    let (irradiance, energy, row_sums) = match (&dense, &shooting) {
-        (Some(m), _) => {
-            let (h, sums) = gather_irradiance(m, &radiosity);
+    let (irradiance, energy, row_sums) = match (&stored, &shooting) {
+        (Some(_), _) => {
+            let (h, sums) = gather_irradiance(operator, &radiosity);
             let e = energy_balance(&area, &reflectance, &emission, &radiosity, &h, &sums);
             (h, e, Some(sums))
         }
@@ -377,8 +393,8 @@ pub fn solve_scene(
         }
         (None, None) => unreachable!("rows on demand are used only by shooting"),
     };
-    let radiosity_std_error = match (&dense, options.form_factor.kind) {
-        (Some(m), FormFactorKind::MonteCarlo) => {
+    let radiosity_std_error = match (&stored, options.form_factor.kind) {
+        (Some(_), FormFactorKind::MonteCarlo) => {
             let mut exact = vec![false; n];
             if options.form_factor.exact_emitters
                 && emitters.len() <= form_factor::MAX_EXACT_EMITTERS
@@ -388,7 +404,7 @@ pub fn solve_scene(
                 }
             }
             Some(monte_carlo_std_error(
-                m,
+                operator,
                 &radiosity,
                 &reflectance,
                 &exact,
@@ -404,7 +420,7 @@ pub fn solve_scene(
         method.as_ref(),
         &estimates,
         row_sums.as_deref(),
-        dense.as_ref(),
+        stored.as_ref(),
         options,
     );
     timings.total = t_all.elapsed().as_secs_f64();
@@ -446,12 +462,29 @@ impl Observer for ProgressObserver<'_> {
     }
 }
 
+/// The stored form-factor matrix.
+enum Stored {
+    Dense(DenseMatrix),
+    /// Entries below `threshold` dropped (`--sparse-threshold`).
+    Sparse {
+        csr: solvers::CsrOperator,
+        threshold: f64,
+    },
+}
+
 /// `H_i = sum_j F_ij B_j` and the row sums of F.
-fn gather_irradiance(m: &DenseMatrix, b: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<f64>) {
+fn gather_irradiance(op: &dyn FormFactorOperator, b: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<f64>) {
     use rayon::prelude::*;
     (0..b.len())
         .into_par_iter()
-        .map(|i| (m.gather(i, b), m.row(i).iter().sum::<f64>()))
+        .map(|i| match op.as_dense() {
+            Some(m) => (m.gather(i, b), m.row(i).iter().sum::<f64>()),
+            None => {
+                let mut row = vec![0.0; b.len()];
+                op.row_into(i, &mut row);
+                (op.gather(i, b), row.iter().sum::<f64>())
+            }
+        })
         .unzip()
 }
 
@@ -498,7 +531,7 @@ fn shooting_irradiance(
 /// the ray-counted entries (`exact[j]` marks entries computed by the exact kernel, which carry
 /// no sampling noise of the rays), and `se(B_i) = rho_i sqrt(Var / N)`.
 fn monte_carlo_std_error(
-    m: &DenseMatrix,
+    op: &dyn FormFactorOperator,
     b: &[[f64; 3]],
     rho: &[[f64; 3]],
     exact: &[bool],
@@ -507,10 +540,18 @@ fn monte_carlo_std_error(
     use rayon::prelude::*;
     (0..b.len())
         .into_par_iter()
-        .map(|i| {
+        .map_init(Vec::new, |buffer, i| {
+            let row: &[f64] = match op.as_dense() {
+                Some(m) => m.row(i),
+                None => {
+                    buffer.resize(b.len(), 0.0);
+                    op.row_into(i, buffer);
+                    buffer
+                }
+            };
             let mut first = [0.0; 3];
             let mut second = [0.0; 3];
-            for (j, (f, bj)) in m.row(i).iter().zip(b).enumerate() {
+            for (j, (f, bj)) in row.iter().zip(b).enumerate() {
                 if *f == 0.0 || exact.get(j).copied().unwrap_or(false) {
                     continue;
                 }
@@ -551,7 +592,7 @@ fn summarize(
     method: &dyn FormFactorMethod,
     estimates: &[RowEstimate],
     row_sums: Option<&[f64]>,
-    dense: Option<&DenseMatrix>,
+    stored: Option<&Stored>,
     options: &SolveOptions,
 ) -> FormFactorSummary {
     let sums = row_sums.unwrap_or(&[]);
@@ -567,11 +608,20 @@ fn summarize(
         exact_emitters: options.form_factor.kind == FormFactorKind::MonteCarlo
             && options.form_factor.exact_emitters
             && emitters <= form_factor::MAX_EXACT_EMITTERS,
-        storage: if dense.is_some() {
-            "dense"
-        } else {
-            "on-demand"
+        storage: match stored {
+            Some(Stored::Dense(_)) => "dense".to_string(),
+            Some(Stored::Sparse { csr, threshold }) => format!(
+                "sparse (drop threshold {threshold:e}: {} entries kept, {} dropped, largest dropped row mass {:.3e})",
+                csr.nnz(),
+                csr.dropped(),
+                csr.max_dropped_row_mass()
+            ),
+            None => "on-demand".to_string(),
         },
-        bytes: dense.map(|m| m.bytes() as u64).unwrap_or(0),
+        bytes: match stored {
+            Some(Stored::Dense(m)) => m.bytes() as u64,
+            Some(Stored::Sparse { csr, .. }) => csr.bytes() as u64,
+            None => 0,
+        },
     }
 }

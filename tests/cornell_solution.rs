@@ -122,3 +122,75 @@ fn energy_balance_of_the_open_box_is_consistent() {
         e.relative_imbalance()
     );
 }
+
+/// CSR storage built row by row: with threshold 0 it holds exactly the dense matrix's non-zeros
+/// (same solution to the solver's tolerance, far fewer bytes on a mesh with many mutually
+/// invisible pairs); with a threshold it reports what it dropped, and the change in radiosity
+/// is bounded by the dropped row mass times the largest radiosity.
+#[test]
+fn sparse_storage_matches_dense() {
+    let scene = scene::cornell_box();
+    let dense_opts = SolveOptions {
+        max_edge: Some(60.0),
+        ..SolveOptions::default()
+    };
+    let dense = common::solve(&scene, &dense_opts);
+    let exact = common::solve(
+        &scene,
+        &SolveOptions {
+            sparse_threshold: Some(0.0),
+            ..dense_opts.clone()
+        },
+    );
+    assert!(
+        exact.form_factors.storage.starts_with("sparse"),
+        "{}",
+        exact.form_factors.storage
+    );
+    assert!(
+        exact.form_factors.bytes < dense.form_factors.bytes,
+        "CSR {} bytes",
+        exact.form_factors.bytes
+    );
+    let b_max = dense
+        .radiosity
+        .iter()
+        .flatten()
+        .copied()
+        .fold(0.0, f64::max);
+    for (i, (a, b)) in exact.radiosity.iter().zip(&dense.radiosity).enumerate() {
+        for c in 0..3 {
+            assert!(
+                (a[c] - b[c]).abs() <= 1e-5 * b_max,
+                "patch {i} channel {c}: {} vs {}",
+                a[c],
+                b[c]
+            );
+        }
+    }
+    let dropped = common::solve(
+        &scene,
+        &SolveOptions {
+            sparse_threshold: Some(1e-4),
+            ..dense_opts
+        },
+    );
+    assert!(
+        dropped.form_factors.storage.contains("dropped"),
+        "{}",
+        dropped.form_factors.storage
+    );
+    let mass: f64 = dropped
+        .form_factors
+        .storage
+        .rsplit("row mass ")
+        .next()
+        .and_then(|t| t.trim_end_matches(')').parse().ok())
+        .expect("the largest dropped row mass in the storage description");
+    for (a, b) in dropped.radiosity.iter().zip(&dense.radiosity) {
+        for c in 0..3 {
+            // One bounce of the dropped mass, amplified by at most 1/(1 - 0.78) for the rest.
+            assert!((a[c] - b[c]).abs() <= mass * b_max / (1.0 - 0.78) + 1e-5 * b_max);
+        }
+    }
+}

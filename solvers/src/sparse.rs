@@ -53,6 +53,58 @@ impl CsrOperator {
         }
     }
 
+    /// Builds the operator row by row from `row(i, out)` (which fills a zeroed dense row of
+    /// length n), keeping `|F_ij| >= threshold`, with rows computed in parallel and never more
+    /// than one dense row per thread held: O(nnz) memory.
+    pub fn from_rows(
+        n: usize,
+        threshold: f64,
+        row: &(dyn Fn(usize, &mut [f64]) + Sync),
+    ) -> CsrOperator {
+        use rayon::prelude::*;
+        let rows: Vec<(Vec<usize>, Vec<f64>, usize, f64)> = (0..n)
+            .into_par_iter()
+            .map_init(
+                || vec![0.0; n],
+                |dense, i| {
+                    dense.fill(0.0);
+                    row(i, dense);
+                    let (mut idx, mut val, mut dropped, mut mass) =
+                        (Vec::new(), Vec::new(), 0, 0.0);
+                    for (j, &f) in dense.iter().enumerate() {
+                        if f == 0.0 {
+                            continue;
+                        }
+                        if f.abs() >= threshold {
+                            idx.push(j);
+                            val.push(f);
+                        } else {
+                            dropped += 1;
+                            mass += f.abs();
+                        }
+                    }
+                    (idx, val, dropped, mass)
+                },
+            )
+            .collect();
+        let mut indptr = Vec::with_capacity(n + 1);
+        indptr.push(0);
+        let (mut indices, mut data) = (Vec::new(), Vec::new());
+        let (mut dropped, mut max_dropped_row_mass) = (0, 0.0f64);
+        for (idx, val, d, m) in rows {
+            indices.extend(idx);
+            data.extend(val);
+            indptr.push(indices.len());
+            dropped += d;
+            max_dropped_row_mass = max_dropped_row_mass.max(m);
+        }
+        CsrOperator {
+            matrix: CsMat::new((n, n), indptr, indices, data),
+            dropped,
+            max_dropped_row_mass,
+        }
+    }
+
     /// Stored non-zeros.
     pub fn nnz(&self) -> usize {
         self.matrix.nnz()
@@ -128,5 +180,37 @@ mod tests {
         assert_eq!(csr.bytes(), 5 * 16 + 4 * 8);
         let all = CsrOperator::from_dense(&dense, 0.0);
         assert_eq!((all.nnz(), all.dropped()), (7, 0));
+    }
+}
+
+#[cfg(test)]
+mod row_tests {
+    use super::*;
+
+    #[test]
+    fn from_rows_equals_from_dense() {
+        let n = 37;
+        let mut dense = DenseMatrix::zeros(n);
+        for i in 0..n {
+            for j in 0..n {
+                if i != j {
+                    dense.row_mut(i)[j] = ((i * 31 + j * 17) % 23) as f64 * 1e-3;
+                }
+            }
+        }
+        for threshold in [0.0, 5e-3, 1.0] {
+            let a = CsrOperator::from_dense(&dense, threshold);
+            let b =
+                CsrOperator::from_rows(n, threshold, &|i, out| out.copy_from_slice(dense.row(i)));
+            assert_eq!(a.nnz(), b.nnz(), "threshold {threshold}");
+            assert_eq!(a.dropped(), b.dropped());
+            assert_eq!(a.max_dropped_row_mass(), b.max_dropped_row_mass());
+            let (mut ra, mut rb) = (vec![0.0; n], vec![0.0; n]);
+            for i in 0..n {
+                a.row_into(i, &mut ra);
+                b.row_into(i, &mut rb);
+                assert_eq!(ra, rb, "row {i} at threshold {threshold}");
+            }
+        }
     }
 }
