@@ -102,9 +102,15 @@ fn clip_to_halfspace(polygon: &[DVec3], o: DVec3, n: DVec3, eps: f64) -> Vec<DVe
 /// `1e-15 * (sum of |terms|) / F`, i.e. near machine precision for any distance, since the
 /// terms shrink with the form factor.
 pub fn point_to_polygon(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
-    if polygon.len() < 3 {
-        return 0.0;
+    match polygon.len() {
+        0..=2 => 0.0,
+        3 | 4 => point_to_small_polygon(x, n, polygon),
+        _ => point_to_any_polygon(x, n, polygon),
     }
+}
+
+/// [`point_to_polygon`] for any polygon, clipping into a new vector.
+fn point_to_any_polygon(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
     let front = area_vector(polygon);
     if front.dot(x - polygon[0]) <= 0.0 {
         return 0.0;
@@ -118,6 +124,57 @@ pub fn point_to_polygon(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
         return 0.0;
     }
     -contour_sum(x, n, &clipped) / (2.0 * PI)
+}
+
+/// [`point_to_polygon`] for a receiver of at most 4 corners, without allocating (the hemicube's
+/// and the gather's hot path):
+/// the same operations in the same order (front test on Newell's area vector, clip to the
+/// tangent half space of `x` with tolerance `1e-15` times the largest coordinate offset, the
+/// contour sum), hence the same value bit for bit and the same error (near machine precision).
+fn point_to_small_polygon(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
+    let m = polygon.len();
+    debug_assert!((3..=4).contains(&m));
+    let o = polygon[0];
+    let mut front = DVec3::ZERO;
+    for k in 1..m - 1 {
+        front += (polygon[k] - o).cross(polygon[k + 1] - o);
+    }
+    if front.dot(x - o) <= 0.0 {
+        return 0.0;
+    }
+    let scale = polygon
+        .iter()
+        .map(|p| (*p - x).abs().max_element())
+        .fold(0.0, f64::max);
+    let eps = 1e-15 * scale;
+    let mut d = [0.0; 4];
+    for (dk, &p) in d.iter_mut().zip(polygon) {
+        let v = n.dot(p - x);
+        *dk = if v.abs() <= eps { 0.0 } else { v };
+    }
+    if d[..m].iter().all(|&v| v >= 0.0) {
+        return -contour_sum(x, n, polygon) / (2.0 * PI);
+    }
+    // Sutherland-Hodgman: a convex quad cut by one plane keeps at most 5 corners (m + 1).
+    let mut clipped = [DVec3::ZERO; 5];
+    let mut len = 0;
+    for k in 0..m {
+        let (p, q) = (polygon[k], polygon[(k + 1) % m]);
+        let (dp, dq) = (d[k], d[(k + 1) % m]);
+        if dp >= 0.0 && len < clipped.len() {
+            clipped[len] = p;
+            len += 1;
+        }
+        if ((dp > 0.0 && dq < 0.0) || (dp < 0.0 && dq > 0.0)) && len < clipped.len() {
+            let t = dp / (dp - dq);
+            clipped[len] = p + (q - p) * t;
+            len += 1;
+        }
+    }
+    if len < 3 {
+        return 0.0;
+    }
+    -contour_sum(x, n, &clipped[..len]) / (2.0 * PI)
 }
 
 /// `sum_k n . unit(v_k x v_{k+1}) angle(v_k, v_{k+1})` with `v_k = p_k - x`.
@@ -805,6 +862,43 @@ impl FormFactorMethod for Analytic<'_> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn small_polygon_path_matches_the_general_path_bit_for_bit() {
+        // Random points and normals against a triangle and a quad, many of them cut by the
+        // point's tangent plane or behind the receiver.
+        let mut rng = crate::sampling::Pcg32::new(7, 0);
+        let mut u = || 4.0 * rng.next_f64() - 2.0;
+        let quad = [
+            DVec3::new(-0.5, -0.4, 1.0),
+            DVec3::new(0.6, -0.5, 1.1),
+            DVec3::new(0.5, 0.7, 0.9),
+            DVec3::new(-0.4, 0.5, 1.0),
+        ];
+        let tri = [quad[0], quad[1], quad[2]];
+        let (mut cut, mut nonzero) = (0, 0);
+        for _ in 0..2000 {
+            let x = DVec3::new(u(), u(), u() + 3.2);
+            let n = DVec3::new(u(), u(), u()).normalize();
+            for poly in [&quad[..], &tri[..]] {
+                let want = point_to_any_polygon(x, n, poly);
+                let got = point_to_small_polygon(x, n, poly);
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
+                    "x {x}, n {n}, {} corners: {got} vs {want}",
+                    poly.len()
+                );
+                let crossing = poly.iter().any(|p| n.dot(*p - x) < 0.0);
+                nonzero += (got != 0.0) as u32;
+                cut += (crossing && got != 0.0) as u32;
+            }
+        }
+        assert!(
+            nonzero > 500 && cut > 200,
+            "nonzero {nonzero}, cut and seen {cut}"
+        );
+    }
+
     use super::*;
 
     #[test]

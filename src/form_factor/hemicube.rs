@@ -534,7 +534,7 @@ impl FormFactorMethod for Hemicube<'_> {
                 }
                 let point: f64 = eyes
                     .iter()
-                    .map(|&(e, w)| w * point_kernel(e, shooter.normal, receiver))
+                    .map(|&(e, w)| w * analytic::point_to_polygon(e, shooter.normal, receiver))
                     .sum();
                 // The visible fraction the hemicube saw: pixels won in the depth test over
                 // pixels covered, both as delta form factors, so an unoccluded receiver is
@@ -570,7 +570,7 @@ impl FormFactorMethod for Hemicube<'_> {
                     let rule = quadrature[order - 3]
                         .get_or_insert_with(|| shooter_rule(&shooter_poly, order));
                     rule.iter()
-                        .map(|&(x, w)| w * point_kernel(x, shooter.normal, receiver))
+                        .map(|&(x, w)| w * analytic::point_to_polygon(x, shooter.normal, receiver))
                         .sum()
                 };
                 let value = kernel * visible;
@@ -986,79 +986,6 @@ fn pixel_weights(res: usize) -> (Vec<f64>, Vec<f64>) {
     (top_w, side_w)
 }
 
-/// [`analytic::point_to_polygon`] for a receiver of at most 4 corners, without allocating:
-/// the same operations in the same order (front test on Newell's area vector, clip to the
-/// tangent half space of `x` with tolerance `1e-15` times the largest coordinate offset, the
-/// contour sum), hence the same value bit for bit and the same error (near machine precision).
-fn point_kernel(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
-    let m = polygon.len();
-    if !(3..=4).contains(&m) {
-        return analytic::point_to_polygon(x, n, polygon);
-    }
-    let o = polygon[0];
-    let mut front = DVec3::ZERO;
-    for k in 1..m - 1 {
-        front += (polygon[k] - o).cross(polygon[k + 1] - o);
-    }
-    if front.dot(x - o) <= 0.0 {
-        return 0.0;
-    }
-    let scale = polygon
-        .iter()
-        .map(|p| (*p - x).abs().max_element())
-        .fold(0.0, f64::max);
-    let eps = 1e-15 * scale;
-    let mut d = [0.0; 4];
-    for (dk, &p) in d.iter_mut().zip(polygon) {
-        let v = n.dot(p - x);
-        *dk = if v.abs() <= eps { 0.0 } else { v };
-    }
-    if d[..m].iter().all(|&v| v >= 0.0) {
-        return -contour_sum(x, n, polygon) / (2.0 * PI);
-    }
-    // Sutherland-Hodgman: a convex quad cut by one plane keeps at most 5 corners (m + 1).
-    let mut clipped = [DVec3::ZERO; 5];
-    let mut len = 0;
-    for k in 0..m {
-        let (p, q) = (polygon[k], polygon[(k + 1) % m]);
-        let (dp, dq) = (d[k], d[(k + 1) % m]);
-        if dp >= 0.0 && len < clipped.len() {
-            clipped[len] = p;
-            len += 1;
-        }
-        if ((dp > 0.0 && dq < 0.0) || (dp < 0.0 && dq > 0.0)) && len < clipped.len() {
-            let t = dp / (dp - dq);
-            clipped[len] = p + (q - p) * t;
-            len += 1;
-        }
-    }
-    if len < 3 {
-        return 0.0;
-    }
-    -contour_sum(x, n, &clipped[..len]) / (2.0 * PI)
-}
-
-/// `sum_k n . unit(v_k x v_{k+1}) angle(v_k, v_{k+1})` with `v_k = p_k - x`, as in
-/// [`analytic`].
-fn contour_sum(x: DVec3, n: DVec3, polygon: &[DVec3]) -> f64 {
-    let m = polygon.len();
-    let mut sum = 0.0;
-    for k in 0..m {
-        let p = polygon[k];
-        let q = polygon[(k + 1) % m];
-        let v = p - x;
-        let w = q - x;
-        let c = v.cross(q - p);
-        let len = c.length();
-        if len == 0.0 {
-            continue;
-        }
-        let angle = len.atan2(v.dot(w));
-        sum += n.dot(c) / len * angle;
-    }
-    sum
-}
-
 /// Whether two polygons share a point (a vertex of one within `1e-9 * scale` of a vertex of
 /// the other): touching pairs need the exact kernel's singular quadrature.
 fn touches(a: &[DVec3], b: &[DVec3], scale: f64) -> bool {
@@ -1195,43 +1122,6 @@ mod tests {
     }
 
     #[test]
-    fn point_kernel_matches_the_analytic_kernel_bit_for_bit() {
-        // Random points and normals against a triangle and a quad, many of them cut by the
-        // point's tangent plane or behind the receiver.
-        let mut rng = crate::sampling::Pcg32::new(7, 0);
-        let mut u = || 4.0 * rng.next_f64() - 2.0;
-        let quad = [
-            DVec3::new(-0.5, -0.4, 1.0),
-            DVec3::new(0.6, -0.5, 1.1),
-            DVec3::new(0.5, 0.7, 0.9),
-            DVec3::new(-0.4, 0.5, 1.0),
-        ];
-        let tri = [quad[0], quad[1], quad[2]];
-        let (mut cut, mut nonzero) = (0, 0);
-        for _ in 0..2000 {
-            let x = DVec3::new(u(), u(), u() + 3.2);
-            let n = DVec3::new(u(), u(), u()).normalize();
-            for poly in [&quad[..], &tri[..]] {
-                let want = analytic::point_to_polygon(x, n, poly);
-                let got = point_kernel(x, n, poly);
-                assert_eq!(
-                    got.to_bits(),
-                    want.to_bits(),
-                    "x {x}, n {n}, {} corners: {got} vs {want}",
-                    poly.len()
-                );
-                let crossing = poly.iter().any(|p| n.dot(*p - x) < 0.0);
-                nonzero += (got != 0.0) as u32;
-                cut += (crossing && got != 0.0) as u32;
-            }
-        }
-        assert!(
-            nonzero > 500 && cut > 200,
-            "nonzero {nonzero}, cut and seen {cut}"
-        );
-    }
-
-    #[test]
     fn shooter_rules_meet_the_near_field_tolerance() {
         // A unit square shooter and unit receivers (parallel, perpendicular, perpendicular and
         // thin, tilted 45 degrees) at gaps of 1 to 5 shooter diameters: the rule of the order
@@ -1269,7 +1159,7 @@ mod tests {
                 let rule_value = |n: usize| -> f64 {
                     shooter_rule(&shooter, n)
                         .iter()
-                        .map(|&(x, w)| w * point_kernel(x, DVec3::Z, &receiver))
+                        .map(|&(x, w)| w * analytic::point_to_polygon(x, DVec3::Z, &receiver))
                         .sum()
                 };
                 let n = rule_order(g, d);
