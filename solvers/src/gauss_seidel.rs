@@ -143,20 +143,15 @@ impl Solver for GaussSeidelSolver {
             }
             k += 1;
         };
-        let mut notes = vec![format!(
-            "gauss-seidel (omega = {omega}): {k} sweeps (+1 to measure the final residual)"
-        )];
-        notes.extend(monitor.note(verdict, k, "sweep"));
-        let history = monitor.history;
-        Ok(Solution {
-            radiosity: b_start,
-            iterations: k,
-            residual: *history.last().unwrap_or(&0.0),
-            converged: verdict == Verdict::Converged,
-            history,
-            notes,
-            elapsed: start.elapsed(),
-        })
+        Ok(monitor.into_solution(
+            verdict,
+            k,
+            b_start,
+            format!(
+                "gauss-seidel (omega = {omega}): {k} sweeps (+1 to measure the final residual)"
+            ),
+            start,
+        ))
     }
 }
 

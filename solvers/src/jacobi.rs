@@ -98,20 +98,13 @@ impl Solver for JacobiSolver {
             }
             k += 1;
         };
-        let mut notes = vec![format!(
-            "jacobi: {k} sweeps (+1 to measure the final residual)"
-        )];
-        notes.extend(monitor.note(verdict, k, "sweep"));
-        let history = monitor.history;
-        Ok(Solution {
-            radiosity: b,
-            iterations: k,
-            residual: *history.last().unwrap_or(&0.0),
-            converged: verdict == Verdict::Converged,
-            history,
-            notes,
-            elapsed: start.elapsed(),
-        })
+        Ok(monitor.into_solution(
+            verdict,
+            k,
+            b,
+            format!("jacobi: {k} sweeps (+1 to measure the final residual)"),
+            start,
+        ))
     }
 }
 

@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 
-use crate::problem::{Problem, SolveError};
+use crate::problem::{Problem, Solution, SolveError};
 
 /// Per-patch, per-channel values.
 pub(crate) type Rgb = [f64; 3];
@@ -191,6 +191,31 @@ impl<'o> Monitor<'o> {
                 "stopped by the observer after {iteration} {what}s at residual {last:.3e}"
             )),
             _ => None,
+        }
+    }
+
+    /// The [`Solution`] of a sweep solver that stopped with `verdict` after `sweeps` sweeps:
+    /// `head` first in the notes, then the stop's note; the residual is the last recorded
+    /// (the true residual of `radiosity`, which is the iterate that residual was measured on).
+    pub fn into_solution(
+        self,
+        verdict: Verdict,
+        sweeps: usize,
+        radiosity: Vec<Rgb>,
+        head: String,
+        start: std::time::Instant,
+    ) -> Solution {
+        let mut notes = vec![head];
+        notes.extend(self.note(verdict, sweeps, "sweep"));
+        let history = self.history;
+        Solution {
+            radiosity,
+            iterations: sweeps,
+            residual: *history.last().unwrap_or(&0.0),
+            converged: verdict == Verdict::Converged,
+            history,
+            notes,
+            elapsed: start.elapsed(),
         }
     }
 }

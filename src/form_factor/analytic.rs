@@ -341,8 +341,8 @@ fn separation(a: &[DVec3], b: &[DVec3]) -> f64 {
 }
 
 /// Gauss-Legendre nodes and weights on [0, 1] (Newton on the Legendre recurrence; nodes to
-/// about 1e-15).
-fn gauss_legendre01(n: usize) -> Vec<(f64, f64)> {
+/// about 1e-15). Shared by the kernel's quadratures and the study's reference integrals.
+pub fn gauss_legendre01(n: usize) -> Vec<(f64, f64)> {
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
         let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();

@@ -394,36 +394,9 @@ pub fn receiver_factor(case: CaseId, x: f64, y: f64) -> f64 {
     }
 }
 
-/// Gauss-Legendre nodes and weights on [0, 1].
-fn gauss_legendre01(n: usize) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(n);
-    for i in 0..n {
-        // Newton on P_n from the Chebyshev-like initial guess.
-        let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-        let mut dp = 1.0;
-        for _ in 0..100 {
-            let (mut p0, mut p1) = (1.0, x);
-            for k in 2..=n {
-                let p2 = ((2 * k - 1) as f64 * x * p1 - (k - 1) as f64 * p0) / k as f64;
-                p0 = p1;
-                p1 = p2;
-            }
-            dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
-            let dx = p1 / dp;
-            x -= dx;
-            if dx.abs() < 1e-16 {
-                break;
-            }
-        }
-        let w = 2.0 / ((1.0 - x * x) * dp * dp);
-        out.push((0.5 * (1.0 - x), 0.5 * w));
-    }
-    out
-}
-
 /// Composite rule on [0, 1]: `QUAD_POINTS` Gauss points on each interval between `breaks`.
 fn composite(breaks: &[f64]) -> Vec<(f64, f64)> {
-    let base = gauss_legendre01(QUAD_POINTS);
+    let base = crate::form_factor::analytic::gauss_legendre01(QUAD_POINTS);
     let mut out = Vec::new();
     for w in breaks.windows(2) {
         let (a, b) = (w[0], w[1]);
