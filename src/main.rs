@@ -519,7 +519,7 @@ fn run_render(
     let mut spheres = scene_spheres(scene)?;
     spheres.extend(image.spheres.iter().copied());
     spheres.extend(image.sphereflake.iter().flat_map(|f| f.0.iter().copied()));
-    let rendered = render::Renderer::new(solved, *options)?
+    let rendered = render::Renderer::new(scene, solved, *options)?
         .with_spheres(
             spheres.clone(),
             image.max_depth,
@@ -559,12 +559,13 @@ fn run_render(
     if image.ray_bench {
         let camera = render::camera_for(scene, solved, image.width, image.height);
         for accel in [Accel::Bvh, Accel::Grid] {
-            let renderer = render::Renderer::new(solved, RenderOptions { accel, ..*options })?
-                .with_spheres(
-                    spheres.clone(),
-                    image.max_depth,
-                    render::whitted::MIN_WEIGHT,
-                )?;
+            let renderer =
+                render::Renderer::new(scene, solved, RenderOptions { accel, ..*options })?
+                    .with_spheres(
+                        spheres.clone(),
+                        image.max_depth,
+                        render::whitted::MIN_WEIGHT,
+                    )?;
             let r = renderer.ray_throughput(&camera);
             line.push_str(&format!(
                 "\nrays with {}: {:.3e} primary/s ({} rays), {:.3e} shadow/s ({} rays)",

@@ -66,8 +66,9 @@ fn options(mode: RenderMode) -> RenderOptions {
 /// 0 too: what is checked is the kernel, the emitter bookkeeping and the noise statement.
 #[test]
 fn final_gather_of_a_plate_matches_the_closed_form() {
-    let (_scene, solved) = plate_scene(0.0, 0.25);
-    let renderer = Renderer::new(&solved, options(RenderMode::Gather)).expect("valid options");
+    let (scene, solved) = plate_scene(0.0, 0.25);
+    let renderer =
+        Renderer::new(&scene, &solved, options(RenderMode::Gather)).expect("valid options");
     let eye = DVec3::new(0.3, 0.7, -3.0);
     for (x, z) in [
         (0.0, 0.0),
@@ -103,12 +104,12 @@ fn final_gather_of_a_plate_matches_the_closed_form() {
 /// (the noise statement is neither optimistic nor pessimistic by more than 30%).
 #[test]
 fn stated_gather_noise_matches_the_observed_spread() {
-    let (_scene, solved) = plate_scene(0.6, 0.25);
+    let (scene, solved) = plate_scene(0.6, 0.25);
     let opts = RenderOptions {
         gather_rays: 16,
         ..options(RenderMode::Gather)
     };
-    let renderer = Renderer::new(&solved, opts).expect("valid options");
+    let renderer = Renderer::new(&scene, &solved, opts).expect("valid options");
     let eye = DVec3::new(0.3, 0.7, -3.0);
     let target = DVec3::new(0.2, 0.0, 0.1);
     let ray = Ray::new(eye, (target - eye).normalize());
@@ -157,7 +158,7 @@ fn render_cornell(mode: RenderMode, size: u32, gather_rays: u32) -> (Camera, Ren
         gather_rays,
         ..options(mode)
     };
-    let r = Renderer::new(solved, opts)
+    let r = Renderer::new(scene, solved, opts)
         .expect("valid options")
         .render(&camera, &NoProgress)
         .expect("renders");
@@ -267,7 +268,7 @@ fn grid_and_bvh_render_the_same_images() {
                 gather_rays: 8,
                 ..options(mode)
             };
-            Renderer::new(solved, opts)
+            Renderer::new(scene, solved, opts)
                 .expect("valid options")
                 .render(&camera, &NoProgress)
                 .expect("renders")
@@ -390,8 +391,8 @@ fn cli_render_writes_images_and_rejects_bad_options() {
 
 /// A Gouraud renderer of the 40 mm Cornell box with `spheres` in it (none: the plain box).
 fn cornell_with(spheres: Vec<SpecularSphere>) -> Renderer<'static> {
-    let (_, solved) = cornell();
-    Renderer::new(solved, options(RenderMode::Gouraud))
+    let (scene, solved) = cornell();
+    Renderer::new(scene, solved, options(RenderMode::Gouraud))
         .expect("valid options")
         .with_spheres(spheres, 8, 1e-3)
         .expect("valid spheres")
@@ -523,8 +524,8 @@ fn total_internal_reflection_traps_grazing_rays() {
         "radial ray: {got:?} vs {want:?}"
     );
     // Invalid spheres are errors, not panics.
-    let (_, solved) = cornell();
-    assert!(Renderer::new(solved, RenderOptions::default())
+    let (scene, solved) = cornell();
+    assert!(Renderer::new(scene, solved, RenderOptions::default())
         .unwrap()
         .with_spheres(vec![ball([0.0; 3], 1.0, 0.7, 0.7)], 8, 1e-3)
         .is_err());
@@ -538,6 +539,7 @@ fn cornell_box_with_spheres_renders() {
     let camera = camera_for(scene, solved, Some(48), Some(48));
     for mode in RenderMode::ALL {
         let r = Renderer::new(
+            scene,
             solved,
             RenderOptions {
                 gather_rays: 8,
@@ -695,7 +697,7 @@ fn phong_normals_remove_facet_jumps() {
         let point = DVec3::new(p[0] + s * (q[0] - p[0]), 1.0, p[1] + s * (q[1] - p[1]));
         let v = DVec3::new(q[0], 0.0, q[1]);
         let origin = point + 3.0 * v.normalize();
-        let r = Renderer::new(&solved, options(mode)).expect("valid options");
+        let r = Renderer::new(&scene, &solved, options(mode)).expect("valid options");
         r.radiance(
             &Ray::new(origin, (point - origin).normalize()),
             &mut Pcg32::new(1, 0),
@@ -720,11 +722,11 @@ fn phong_normals_remove_facet_jumps() {
         }
     }
     // Flat surfaces: Phong and gather agree.
-    let (_, plate) = plate_scene(0.0, 0.25);
+    let (plate_s, plate) = plate_scene(0.0, 0.25);
     let eye = DVec3::new(0.3, 0.7, -3.0);
     let ray = Ray::new(eye, (DVec3::new(0.4, 0.0, 0.2) - eye).normalize());
-    let g = Renderer::new(&plate, options(RenderMode::Gather)).unwrap();
-    let p = Renderer::new(&plate, options(RenderMode::Phong)).unwrap();
+    let g = Renderer::new(&plate_s, &plate, options(RenderMode::Gather)).unwrap();
+    let p = Renderer::new(&plate_s, &plate, options(RenderMode::Phong)).unwrap();
     let (lg, lp) = (
         g.radiance(&ray, &mut Pcg32::new(1, 0)).radiance[0],
         p.radiance(&ray, &mut Pcg32::new(1, 0)).radiance[0],

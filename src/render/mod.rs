@@ -35,6 +35,7 @@ pub mod gather;
 pub mod gouraud;
 pub mod grid;
 pub mod image;
+pub mod normals;
 pub mod sphere;
 pub mod whitted;
 
@@ -393,6 +394,7 @@ pub fn camera_for(
 
 /// Shades a solved mesh.
 pub struct Renderer<'a> {
+    scene: &'a Scene,
     solved: &'a Solved,
     trace: Tracer,
     emitters: Vec<Emitter>,
@@ -406,30 +408,24 @@ pub struct Renderer<'a> {
 }
 
 impl<'a> Renderer<'a> {
-    /// A renderer over `solved` (builds its own BVH).
+    /// A renderer over `solved`, the solution of `scene` (builds its own BVH).
     ///
     /// # Errors
     /// [`RenderError::Zero`] when `spp`, `gather_rays` or `shadow_rays` is 0.
-    pub fn new(solved: &'a Solved, options: RenderOptions) -> Result<Renderer<'a>, RenderError> {
+    pub fn new(
+        scene: &'a Scene,
+        solved: &'a Solved,
+        options: RenderOptions,
+    ) -> Result<Renderer<'a>, RenderError> {
         options.check()?;
         Ok(Renderer {
+            scene,
             solved,
             trace: Tracer::new(&solved.mesh, options.accel),
             emitters: Emitter::all(solved),
             options,
             vertex_normals: if options.mode == RenderMode::Phong {
-                let normals: Vec<[f64; 3]> = solved
-                    .mesh
-                    .patches
-                    .iter()
-                    .map(|p| p.normal.to_array())
-                    .collect();
-                solved
-                    .mesh
-                    .vertex_average(&normals)
-                    .into_iter()
-                    .map(|n| DVec3::from_array(n).normalize_or_zero().to_array())
-                    .collect()
+                normals::vertex_normals(scene, &solved.mesh)
             } else {
                 Vec::new()
             },
@@ -835,5 +831,5 @@ pub fn render(
     progress: &dyn Progress,
 ) -> Result<Rendered, RenderError> {
     let camera = camera_for(scene, solved, width, height);
-    Renderer::new(solved, *options)?.render(&camera, progress)
+    Renderer::new(scene, solved, *options)?.render(&camera, progress)
 }

@@ -105,7 +105,7 @@ pub enum SceneError {
 
     /// A JSON surface has none, or more than one, of `polygon`, `faces`, `obj`.
     #[error(
-        "{}: surface `{surface}` needs exactly one of `polygon`, `faces`, `obj` (found {})",
+        "{}: surface `{surface}` needs exactly one of `polygon`, `faces`, `obj`, `sphere` (found {})",
         path.display(),
         if found.is_empty() { "none".to_string() } else { list(found) }
     )]
@@ -168,6 +168,31 @@ pub enum SceneError {
     /// The `camera` object is unusable (see [`super::CameraSpec::problem`]).
     #[error("{}: camera: {reason}", path.display())]
     InvalidCamera { path: PathBuf, reason: String },
+
+    /// A material's mirror, transmission or highlight terms are unusable (see
+    /// [`super::Optics::problem`]), e.g. `k_d + k_r + k_t > 1`.
+    #[error("{}: material `{material}`: {reason}", path.display())]
+    InvalidOptics {
+        path: PathBuf,
+        material: String,
+        reason: String,
+    },
+
+    /// An entry of `lights` is unusable (see [`super::PointLight::problem`]).
+    #[error("{}: lights[{index}]: {reason}", path.display())]
+    InvalidLight {
+        path: PathBuf,
+        index: usize,
+        reason: String,
+    },
+
+    /// A surface's `sphere` is unusable (radius, centre or segments).
+    #[error("{}: surface `{surface}`: sphere: {reason}", path.display())]
+    InvalidSphere {
+        path: PathBuf,
+        surface: String,
+        reason: String,
+    },
 
     /// An OBJ vertex has a NaN or infinite coordinate.
     #[error("{}: vertex has a non-finite coordinate", loc(path, Some(*line)))]

@@ -13,8 +13,12 @@ use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 
 use super::obj::{self, Naming};
-use super::{check_material, check_unique_names, CameraSpec, Material, Scene, SceneError, Surface};
+use super::{
+    check_material, check_unique_names, CameraSpec, Material, Optics, PointLight, Scene,
+    SceneError, Surface,
+};
 use crate::color::Rgb;
+use crate::trace::{Sphere, MAX_SEGMENTS, MIN_SEGMENTS};
 
 /// The only format version this code reads.
 const VERSION: u64 = 1;
@@ -34,6 +38,8 @@ struct SceneFile {
     meshing: Option<MeshingFile>,
     #[serde(default)]
     camera: Option<CameraFile>,
+    #[serde(default)]
+    lights: Vec<LightFile>,
     /// Render-only specular spheres: accepted here, parsed and validated by
     /// `render::extras` (they are not part of the radiosity pass).
     #[serde(default)]
@@ -74,6 +80,53 @@ struct MaterialFile {
     reflectance: Rgb,
     #[serde(default)]
     emission: Rgb,
+    #[serde(default)]
+    mirror: Option<Channels>,
+    #[serde(default)]
+    transmission: Option<Channels>,
+    #[serde(default)]
+    ior: Option<f64>,
+    #[serde(default)]
+    specular: Option<Channels>,
+    #[serde(default)]
+    shininess: Option<f64>,
+}
+
+/// A per-channel coefficient written as one number (grey) or `[r, g, b]`.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Channels {
+    Grey(f64),
+    Rgb([f64; 3]),
+}
+
+impl Channels {
+    fn rgb(self) -> Rgb {
+        match self {
+            Channels::Grey(v) => Rgb::splat(v),
+            Channels::Rgb(c) => Rgb(c),
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LightFile {
+    position: [f64; 3],
+    intensity: Channels,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SphereFile {
+    center: [f64; 3],
+    radius: f64,
+    #[serde(default = "default_segments")]
+    segments: u32,
+}
+
+fn default_segments() -> u32 {
+    32
 }
 
 #[derive(Deserialize)]
@@ -84,6 +137,7 @@ struct SurfaceFile {
     polygon: Option<Vec<[f64; 3]>>,
     faces: Option<Vec<Vec<[f64; 3]>>>,
     obj: Option<String>,
+    sphere: Option<SphereFile>,
 }
 
 #[derive(Deserialize)]
@@ -181,14 +235,46 @@ pub(crate) fn parse_json_scene(
         }
     };
 
+    let mut lights = Vec::with_capacity(file.lights.len());
+    for (index, l) in file.lights.into_iter().enumerate() {
+        let light = PointLight {
+            position: DVec3::from_array(l.position),
+            intensity: l.intensity.rgb(),
+        };
+        if let Some(reason) = light.problem() {
+            return Err(SceneError::InvalidLight {
+                path: p(),
+                index,
+                reason,
+            });
+        }
+        lights.push(light);
+    }
+
     let mut materials = Vec::with_capacity(file.materials.0.len());
     for (name, m) in file.materials.0 {
+        let defaults = Optics::default();
+        let optics = Optics {
+            mirror: m.mirror.map_or(defaults.mirror, Channels::rgb),
+            transmission: m.transmission.map_or(defaults.transmission, Channels::rgb),
+            ior: m.ior.unwrap_or(defaults.ior),
+            specular: m.specular.map_or(defaults.specular, Channels::rgb),
+            shininess: m.shininess.unwrap_or(defaults.shininess),
+        };
         let m = Material {
             name,
             reflectance: m.reflectance,
             emission: m.emission,
+            optics,
         };
         check_material(path, None, None, &m)?;
+        if let Some(reason) = m.optics.problem(m.reflectance) {
+            return Err(SceneError::InvalidOptics {
+                path: p(),
+                material: m.name,
+                reason,
+            });
+        }
         materials.push(m);
     }
     let declared = materials.len();
@@ -203,6 +289,7 @@ pub(crate) fn parse_json_scene(
             ("polygon", s.polygon.is_some()),
             ("faces", s.faces.is_some()),
             ("obj", s.obj.is_some()),
+            ("sphere", s.sphere.is_some()),
         ]
         .iter()
         .filter(|(_, present)| *present)
@@ -252,6 +339,10 @@ pub(crate) fn parse_json_scene(
                 surface: s.name,
             });
         };
+        if let Some(sphere) = s.sphere {
+            surfaces.push(sphere_surface(path, s.name, material, &sphere)?);
+            continue;
+        }
         let (polys, indexed) = match (s.polygon, s.faces) {
             (Some(poly), _) => (vec![poly], false),
             (None, Some(faces)) => (faces, true),
@@ -275,11 +366,7 @@ pub(crate) fn parse_json_scene(
             })?;
             faces.push(face);
         }
-        surfaces.push(Surface {
-            name: s.name,
-            material,
-            faces,
-        });
+        surfaces.push(Surface::new(s.name, material, faces));
     }
     check_unique_names(path, &surfaces)?;
 
@@ -299,9 +386,59 @@ pub(crate) fn parse_json_scene(
         surfaces,
         max_edge,
         camera,
+        lights,
         source: None,
         warnings,
     })
+}
+
+/// The surface of a JSON `sphere`: its tessellation ([`Sphere::tessellate`]), each face
+/// validated like any polygon.
+fn sphere_surface(
+    path: &Path,
+    name: String,
+    material: usize,
+    spec: &SphereFile,
+) -> Result<Surface, SceneError> {
+    let err = |reason: String| SceneError::InvalidSphere {
+        path: path.to_path_buf(),
+        surface: name.clone(),
+        reason,
+    };
+    let sphere = Sphere {
+        center: DVec3::from_array(spec.center),
+        radius: spec.radius,
+    };
+    if !sphere.center.is_finite() {
+        return Err(err("center must be finite".into()));
+    }
+    if !(sphere.radius.is_finite() && sphere.radius > 0.0) {
+        return Err(err(format!(
+            "radius {} must be finite and > 0",
+            sphere.radius
+        )));
+    }
+    if !(MIN_SEGMENTS..=MAX_SEGMENTS).contains(&spec.segments) || spec.segments % 2 != 0 {
+        return Err(err(format!(
+            "segments {} must be even and within {MIN_SEGMENTS}..={MAX_SEGMENTS}",
+            spec.segments
+        )));
+    }
+    let mut faces = Vec::new();
+    for (k, face) in sphere.tessellate(spec.segments).into_iter().enumerate() {
+        faces.push(
+            Polygon::new(face).map_err(|error| SceneError::InvalidPolygon {
+                path: path.to_path_buf(),
+                line: None,
+                surface: name.clone(),
+                face: Some(k),
+                error,
+            })?,
+        );
+    }
+    let mut surface = Surface::new(name, material, faces);
+    surface.sphere = Some(sphere);
+    Ok(surface)
 }
 
 /// The surfaces of a JSON surface's OBJ file; its errors are wrapped to name the JSON file and

@@ -68,14 +68,148 @@ use meshing::Polygon;
 
 use crate::color::Rgb;
 
-/// A diffuse material.
+/// A material: the diffuse part the radiosity pass solves for, and the view-dependent
+/// [`Optics`] the ray-traced second pass adds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {
     pub name: String,
-    /// Diffuse reflectance rho per channel, each in [0, 1).
+    /// Diffuse reflectance rho (k_d) per channel, each in [0, 1).
     pub reflectance: Rgb,
     /// Emitted radiant exitance E per channel, W/m^2 (radiance L = E / pi), each >= 0.
     pub emission: Rgb,
+    /// Mirror, transmission and highlight terms (none for a purely diffuse material).
+    pub optics: Optics,
+}
+
+impl Material {
+    /// A purely diffuse material.
+    pub fn diffuse(name: impl Into<String>, reflectance: Rgb, emission: Rgb) -> Material {
+        Material {
+            name: name.into(),
+            reflectance,
+            emission,
+            optics: Optics::default(),
+        }
+    }
+}
+
+/// The view-dependent terms of a material, seen only by the ray-traced second pass of the
+/// two-pass method (Wallace, Cohen & Greenberg 1987): the radiosity pass treats every surface
+/// as diffuse with `reflectance` and opaque, so light that a mirror or a window would redirect
+/// is absent from the solution (no caustics, no light through glass).
+///
+/// Radiance leaving a front-side hit toward the eye: `L = L_d + k_r L(R) + k_t L(T) + L_s`,
+/// `R = u - 2 (u.N) N`, `T` by Snell's law, `L_s` the highlight of each point light (see
+/// `render::shade`). `k_d + k_r + k_t <= 1` per channel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Optics {
+    /// Mirror reflectance k_r per channel (`mirror`), >= 0.
+    pub mirror: Rgb,
+    /// Transmittance k_t per channel (`transmission`), >= 0.
+    pub transmission: Rgb,
+    /// Index of refraction behind the front side (`ior`), finite and >= 1: a transmissive
+    /// surface is the boundary of a medium on its back side (model a glass solid as a closed
+    /// outward-facing surface; `ior` 1 makes a see-through window).
+    pub ior: f64,
+    /// Highlight coefficient k_s per channel (`specular`), in [0, 1].
+    pub specular: Rgb,
+    /// Highlight exponent n_s (`shininess`), in [0, MAX_SHININESS].
+    pub shininess: f64,
+}
+
+/// Largest highlight exponent a material may ask for.
+pub const MAX_SHININESS: f64 = 1e5;
+
+impl Default for Optics {
+    fn default() -> Self {
+        Optics {
+            mirror: Rgb::BLACK,
+            transmission: Rgb::BLACK,
+            ior: 1.5,
+            specular: Rgb::BLACK,
+            shininess: 32.0,
+        }
+    }
+}
+
+impl Optics {
+    /// Whether a ray hitting this material spawns a reflected or transmitted ray.
+    pub fn is_specular(&self) -> bool {
+        !(self.mirror.is_black() && self.transmission.is_black())
+    }
+
+    /// Whether point lights make highlights on it.
+    pub fn has_highlight(&self) -> bool {
+        !self.specular.is_black()
+    }
+
+    /// Why these terms are unusable beside diffuse reflectance `kd`, or None.
+    pub fn problem(&self, kd: Rgb) -> Option<String> {
+        let ok = |c: Rgb, hi: f64| c.0.iter().all(|v| (0.0..=hi).contains(v));
+        if !ok(self.mirror, 1.0) || !ok(self.transmission, 1.0) {
+            return Some(format!(
+                "mirror {:?} and transmission {:?} must be in [0, 1] per channel",
+                self.mirror.0, self.transmission.0
+            ));
+        }
+        for c in 0..3 {
+            let sum = kd.0[c] + self.mirror.0[c] + self.transmission.0[c];
+            if sum > 1.0 + 1e-12 {
+                return Some(format!(
+                    "reflectance + mirror + transmission is {sum} in channel {c} (k_d {} + k_r {} + k_t {}); \
+                     it must not exceed 1",
+                    kd.0[c], self.mirror.0[c], self.transmission.0[c]
+                ));
+            }
+        }
+        if !(self.ior.is_finite() && self.ior >= 1.0) {
+            return Some(format!("ior {} must be finite and >= 1", self.ior));
+        }
+        if !ok(self.specular, 1.0) {
+            return Some(format!(
+                "specular {:?} must be in [0, 1] per channel",
+                self.specular.0
+            ));
+        }
+        if !(0.0..=MAX_SHININESS).contains(&self.shininess) {
+            return Some(format!(
+                "shininess {} must be in [0, {MAX_SHININESS}]",
+                self.shininess
+            ));
+        }
+        None
+    }
+}
+
+/// An isotropic point light (scene key `lights`): radiant intensity `I` per channel, W/sr, so
+/// the irradiance at distance `r` on a surface tilted by `theta` is `I cos(theta) / r^2`.
+/// It lights the radiosity pass as a first shot (`crate::light`) and makes highlights in renders.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointLight {
+    pub position: glam::DVec3,
+    /// Radiant intensity per channel, W/sr, each finite and >= 0.
+    pub intensity: Rgb,
+}
+
+impl PointLight {
+    /// Why this light is unusable, or None.
+    pub fn problem(&self) -> Option<String> {
+        if !self.position.is_finite() {
+            return Some("position must be finite".into());
+        }
+        if !self.intensity.0.iter().all(|v| v.is_finite() && *v >= 0.0) {
+            return Some(format!(
+                "intensity {:?} must be finite and >= 0 per channel",
+                self.intensity.0
+            ));
+        }
+        None
+    }
+
+    /// Total radiant power `4 pi I` per channel, W.
+    pub fn power(&self) -> Rgb {
+        self.intensity * (4.0 * std::f64::consts::PI)
+    }
 }
 
 /// A named surface: planar faces sharing one material.
@@ -86,6 +220,25 @@ pub struct Surface {
     pub material: usize,
     /// Validated faces, counter-clockwise seen from the front.
     pub faces: Vec<Polygon>,
+    /// Per-corner shading normals of each face (OBJ `vn`): empty, or one entry per face, None
+    /// for a face without them. Unit length.
+    pub normals: Vec<Option<Vec<glam::DVec3>>>,
+    /// The analytic sphere these faces tessellate (scene key `sphere`): the renderer's rays
+    /// meet the sphere itself, the radiosity pass its tessellation.
+    pub sphere: Option<crate::trace::Sphere>,
+}
+
+impl Surface {
+    /// A surface of plain faces (no normals, no sphere).
+    pub fn new(name: impl Into<String>, material: usize, faces: Vec<Polygon>) -> Surface {
+        Surface {
+            name: name.into(),
+            material,
+            faces,
+            normals: Vec::new(),
+            sphere: None,
+        }
+    }
 }
 
 /// A pinhole camera from the scene file: validated (finite, distinct position and look-at, up
@@ -145,6 +298,8 @@ pub struct Scene {
     pub max_edge: Option<f64>,
     /// The `camera` of the scene file, if it gives one (validated).
     pub camera: Option<CameraSpec>,
+    /// Point lights (scene key `lights`), validated.
+    pub lights: Vec<PointLight>,
     /// The file it was loaded from (None for the built-in scene).
     pub source: Option<PathBuf>,
     /// Recoverable oddities met while loading (skipped zero-area OBJ faces, ignored OBJ

@@ -126,6 +126,7 @@ pub(crate) fn load_obj_scene(path: &Path) -> Result<Scene, SceneError> {
         surfaces,
         max_edge: None,
         camera: None,
+        lights: Vec::new(),
         source: Some(path.to_path_buf()),
         warnings,
     })
@@ -257,11 +258,7 @@ pub(crate) fn obj_surfaces(
     let mut surfaces: Vec<Surface> = names
         .iter()
         .zip(&key_material)
-        .map(|(name, &material)| Surface {
-            name: name.clone(),
-            material,
-            faces: Vec::new(),
-        })
+        .map(|(name, &material)| Surface::new(name.clone(), material, Vec::new()))
         .collect();
     for (f, &k) in obj.faces.into_iter().zip(&key_of_face) {
         match Polygon::new(f.vertices) {
@@ -299,11 +296,7 @@ pub(crate) fn obj_surfaces(
 /// Adds `m` to `materials` unless an equal one (same name and values) is there; a different
 /// material of the same name is added as `"<name> (<mtl file name>)"`.
 fn intern_material(materials: &mut Vec<Material>, m: &MtlMaterial) -> usize {
-    let candidate = |name: String| Material {
-        name,
-        reflectance: m.reflectance,
-        emission: m.emission,
-    };
+    let candidate = |name: String| Material::diffuse(name, m.reflectance, m.emission);
     let mut wanted = candidate(m.name.clone());
     if let Some(i) = materials.iter().position(|x| x.name == wanted.name) {
         if materials[i] == wanted {
@@ -628,11 +621,7 @@ fn parse_mtl(
             path,
             p.kd_line,
             p.ke_line,
-            &Material {
-                name: p.m.name.clone(),
-                reflectance: p.m.reflectance,
-                emission: p.m.emission,
-            },
+            &Material::diffuse(p.m.name.clone(), p.m.reflectance, p.m.emission),
         )?;
         materials.push(p.m);
     }

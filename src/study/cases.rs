@@ -448,19 +448,11 @@ fn patch_average(corners: &[DVec3], f: &dyn Fn(DVec3) -> f64, graded: bool) -> f
 }
 
 fn material(name: &str, reflectance: [f64; 3], emission: [f64; 3]) -> Material {
-    Material {
-        name: name.to_string(),
-        reflectance: Rgb(reflectance),
-        emission: Rgb(emission),
-    }
+    Material::diffuse(name, Rgb(reflectance), Rgb(emission))
 }
 
 fn surface(name: &str, material: usize, faces: Vec<Polygon>) -> Surface {
-    Surface {
-        name: name.to_string(),
-        material,
-        faces,
-    }
+    Surface::new(name, material, faces)
 }
 
 fn scene(name: &str, materials: Vec<Material>, surfaces: Vec<Surface>) -> Scene {
@@ -472,6 +464,7 @@ fn scene(name: &str, materials: Vec<Material>, surfaces: Vec<Surface>) -> Scene 
         source: None,
         warnings: Vec::new(),
         camera: None,
+        lights: Vec::new(),
     }
 }
 

@@ -14,6 +14,7 @@
 mod bench;
 mod bvh;
 mod ray;
+mod sphere;
 mod triangle;
 
 use std::ops::Range;
@@ -24,6 +25,7 @@ use meshing::Mesh;
 pub use bench::{cornell_like_box, measure_throughput, sample_queries, Query, Throughput};
 pub use bvh::{Aabb, Bvh, MAX_COORDINATE};
 pub use ray::{offset_ray_origin, Hit, Ray, OFFSET_ULPS};
+pub use sphere::{Sphere, MAX_SEGMENTS, MIN_SEGMENTS};
 pub use triangle::{intersect_triangle, TriangleHit};
 
 /// A BVH over the triangles of a patch mesh, with the triangle → patch map.
