@@ -10,6 +10,7 @@ pub mod bench;
 pub mod color;
 pub mod export;
 pub mod form_factor;
+pub mod light;
 pub mod pipeline;
 pub mod reference;
 pub mod render;

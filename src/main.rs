@@ -75,6 +75,9 @@ struct SolveArgs {
     /// Crease angle in degrees: per-vertex values are never averaged across sharper edges.
     #[arg(long, default_value_t = pipeline::DEFAULT_CREASE_DEG)]
     crease_deg: f64,
+    /// Point lights' first shot: shadow rays per patch and light (penumbra noise ~ N^-1/2).
+    #[arg(long, default_value_t = radiosity::light::DEFAULT_LIGHT_SAMPLES)]
+    light_samples: u32,
     /// Exports, comma-separated: ply, gltf, glb.
     #[arg(long, default_value = "ply", value_delimiter = ',')]
     export: Vec<ExportFormat>,
@@ -445,7 +448,11 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
         },
         memory_budget: args.ff.memory_budget,
         sparse_threshold: args.ff.sparse_threshold,
+        light_samples: args.light_samples,
     };
+    if args.light_samples == 0 {
+        bail!("--light-samples must be at least 1");
+    }
     if let Some(t) = options.sparse_threshold {
         if !(t >= 0.0 && t.is_finite()) {
             bail!("--sparse-threshold must be a finite number >= 0, got {t}");
@@ -758,10 +765,18 @@ fn print_summary(
     );
     let fmt3 = |v: [f64; 3]| format!("[{:.6e}, {:.6e}, {:.6e}]", v[0], v[1], v[2]);
     println!("power emitted  {} W", fmt3(e.emitted));
+    if let Some(d) = &solved.direct {
+        println!(
+            "point lights   {} W arriving on patch fronts (of {} W radiated; {} shadow rays)",
+            fmt3(d.incident),
+            fmt3(d.radiated),
+            d.shadow_rays
+        );
+    }
     println!("power absorbed {} W", fmt3(e.absorbed));
     println!("power escaped  {} W", fmt3(e.escaped));
     println!(
-        "energy balance: (absorbed + escaped) / emitted - 1 = {:.2e}",
+        "energy balance: (absorbed + escaped) / (emitted + point lights) - 1 = {:.2e}",
         e.relative_imbalance()
     );
     println!(

@@ -42,6 +42,8 @@ pub struct SolveOptions {
     pub memory_budget: Option<u64>,
     /// Store F as CSR, dropping entries below this (no dense matrix is ever held); None: dense.
     pub sparse_threshold: Option<f64>,
+    /// Shadow rays per patch and point light for the lights' first shot ([`crate::light`]).
+    pub light_samples: u32,
 }
 
 impl Default for SolveOptions {
@@ -55,6 +57,7 @@ impl Default for SolveOptions {
             solver_options: SolverOptions::default(),
             memory_budget: None,
             sparse_threshold: None,
+            light_samples: crate::light::DEFAULT_LIGHT_SAMPLES,
         }
     }
 }
@@ -130,18 +133,23 @@ pub struct EnergyBalance {
     pub reflected: [f64; 3],
     /// Power not yet shot (progressive shooting stopped at its tolerance); 0 for other solvers.
     pub unshot: [f64; 3],
+    /// `sum_i A_i H_pt_i`: point-light power arriving on patch fronts (the first shot), W.
+    pub point_lights: [f64; 3],
 }
 
 impl EnergyBalance {
-    /// `|emitted - absorbed - escaped - unshot| / emitted`, the largest over channels with
-    /// emission.
+    /// The power put into the scene: `emitted + point_lights`.
+    pub fn input(&self) -> [f64; 3] {
+        std::array::from_fn(|c| self.emitted[c] + self.point_lights[c])
+    }
+
+    /// `|input - absorbed - escaped - unshot| / input`, the largest over channels with input
+    /// ([`EnergyBalance::input`]: emission plus the point lights' first shot).
     pub fn relative_imbalance(&self) -> f64 {
+        let input = self.input();
         (0..3)
-            .filter(|&c| self.emitted[c] > 0.0)
-            .map(|c| {
-                ((self.absorbed[c] + self.escaped[c] + self.unshot[c]) / self.emitted[c] - 1.0)
-                    .abs()
-            })
+            .filter(|&c| input[c] > 0.0)
+            .map(|c| ((self.absorbed[c] + self.escaped[c] + self.unshot[c]) / input[c] - 1.0).abs())
             .fold(0.0, f64::max)
     }
 }
@@ -161,6 +169,8 @@ pub struct Solved {
     /// Per mesh vertex: area-weighted averages of the patches around it.
     pub vertex_radiosity: Vec<[f64; 3]>,
     pub vertex_irradiance: Vec<[f64; 3]>,
+    /// The point lights' first shot (None without lights); `irradiance` includes it.
+    pub direct: Option<crate::light::DirectLight>,
     pub form_factors: FormFactorSummary,
     pub solver_name: &'static str,
     pub solution: Solution,
@@ -340,7 +350,24 @@ pub fn solve_scene(
         Some(Stored::Sparse { csr, .. }) => csr,
         None => &rows,
     };
-    let problem = Problem::new(operator, &reflectance, &emission, &area)?;
+    // Point lights: their direct irradiance, reflected once, joins the emission as the source
+    // term of the solve (the first shot).
+    let direct = (!scene.lights.is_empty()).then(|| {
+        crate::light::direct_irradiance(
+            &mesh,
+            &trace,
+            &scene.lights,
+            options.light_samples,
+            options.form_factor.seed,
+        )
+    });
+    let source: Vec<[f64; 3]> = match &direct {
+        None => emission.clone(),
+        Some(d) => (0..n)
+            .map(|i| std::array::from_fn(|c| emission[i][c] + reflectance[i][c] * d.irradiance[i][c]))
+            .collect(),
+    };
+    let problem = Problem::new(operator, &reflectance, &source, &area)?;
     let tolerance = options.solver_options.tolerance;
     let mut observer = ProgressObserver {
         progress,
@@ -372,27 +399,43 @@ pub fn solve_scene(
     timings.solve = t.elapsed().as_secs_f64();
 
     let radiosity = solution.radiosity.clone();
-    let (irradiance, energy, row_sums) = match (&stored, &shooting) {
+    let (mut irradiance, mut energy, row_sums) = match (&stored, &shooting) {
         (Some(_), _) => {
             let (h, sums) = gather_irradiance(operator, &radiosity);
             let e = energy_balance(&area, &reflectance, &emission, &radiosity, &h, &sums);
             (h, e, Some(sums))
         }
         (None, Some(report)) => {
-            let h = shooting_irradiance(operator, &radiosity, &reflectance, &emission);
+            // The shooter saw the source E + rho H_pt as its emission: its irradiance is the
+            // gathered part alone, and its "emitted" power includes the reflected first shot.
+            let h = shooting_irradiance(operator, &radiosity, &reflectance, &source);
             let e = EnergyBalance {
-                emitted: report.emitted,
+                emitted: std::array::from_fn(|c| (0..n).map(|i| area[i] * emission[i][c]).sum()),
                 absorbed: report.absorbed,
                 escaped: report.escaped,
                 reflected: std::array::from_fn(|c| {
                     (0..n).map(|i| area[i] * reflectance[i][c] * h[i][c]).sum()
                 }),
                 unshot: report.unshot,
+                point_lights: [0.0; 3],
             };
             (h, e, None)
         }
         (None, None) => unreachable!("rows on demand are used only by shooting"),
     };
+    if let Some(d) = &direct {
+        // H = F B + H_pt; the first shot's power arrives, a (1 - rho) share is absorbed at once
+        // and the rest is reflected (already inside B).
+        for i in 0..n {
+            for c in 0..3 {
+                let h = d.irradiance[i][c];
+                irradiance[i][c] += h;
+                energy.absorbed[c] += area[i] * (1.0 - reflectance[i][c]) * h;
+                energy.reflected[c] += area[i] * reflectance[i][c] * h;
+            }
+        }
+        energy.point_lights = d.incident;
+    }
     let radiosity_std_error = match (&stored, options.form_factor.kind) {
         (Some(_), FormFactorKind::MonteCarlo) => {
             let mut exact = vec![false; n];
@@ -435,6 +478,7 @@ pub fn solve_scene(
         radiosity_std_error,
         vertex_radiosity,
         vertex_irradiance,
+        direct,
         form_factors,
         solver_name,
         solution,

@@ -41,6 +41,10 @@ pub fn report_json(scene: &Scene, solved: &Solved, timings: &Timings) -> Value {
             if let Some(se) = &solved.radiosity_std_error {
                 entry["radiosity_std_error"] = json!(se[i].map(finite));
             }
+            if let Some(d) = &solved.direct {
+                entry["point_light_irradiance"] = json!(d.irradiance[i].map(finite));
+                entry["point_light_irradiance_std_error"] = json!(d.std_error[i].map(finite));
+            }
             entry
         })
         .collect();
@@ -75,7 +79,8 @@ pub fn report_json(scene: &Scene, solved: &Solved, timings: &Timings) -> Value {
         },
         "energy": {
             "emitted": e.emitted, "absorbed": e.absorbed, "escaped": e.escaped, "reflected": e.reflected,
-            "unshot": e.unshot,
+            "unshot": e.unshot, "point_lights_incident": e.point_lights,
+            "point_lights_radiated": solved.direct.as_ref().map(|d| d.radiated),
             "relative_imbalance": finite(e.relative_imbalance()),
         },
         "timings_s": {"load": timings.load, "mesh": timings.mesh, "form_factors": timings.form_factors,

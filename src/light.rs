@@ -1,0 +1,235 @@
+//! Point lights in the radiosity pass: the direct irradiance of every patch, which enters the
+//! solve as a first shot, so the diffuse interreflection of point-light illumination is in the
+//! solution.
+//!
+//! A point light at `P` with radiant intensity `I` (W/sr) gives patch `i` (area `A_i`, front
+//! side) the mean irradiance
+//!
+//! ```text
+//! H_i = (I / A_i) ∫_{A_i} V(x) cos(theta_x) / |x - P|^2 dA = (I / A_i) Omega_i Vbar_i
+//! ```
+//!
+//! where `Omega_i` is the solid angle the patch subtends at `P` (exact to rounding, from Van
+//! Oosterom & Strackee 1983 per fan triangle; 0 when `P` is behind or in the patch's plane) and
+//! `Vbar_i` the solid-angle-weighted visible fraction, estimated from `samples` stratified points
+//! `x_k` of the patch with one shadow ray each, weighted by `w_k = J_k cos(theta_k) / r_k^2`
+//! (`J_k` the area density of the point): `Vbar = sum w_k v_k / sum w_k`. So `H_i` is exact when
+//! all or none of the points see the light, and in penumbra its standard error is taken as
+//! `(I Omega_i / A_i) sqrt(sum w_k^2 (v_k - Vbar)^2) / sum w_k` (the independent-sample
+//! formula, conservative for stratified points).
+//!
+//! The solve then reads `B = E + rho H_pt + rho F B`: the source term `E + rho H_pt` takes the
+//! place of `E` (the first shot of the point lights), see `pipeline::solve_scene`.
+//!
+//! | parameter | meaning | default | effect |
+//! |---|---|---|---|
+//! | `samples` | shadow rays per patch and light (rounded up to a square) | 16 | penumbra noise ~ samples^-1/2 (stratified: faster) |
+//! | `seed` | stream seed (`Pcg32::new(seed, patch)`) | the form factors' | — |
+
+use glam::{DVec2, DVec3};
+use meshing::Mesh;
+use rayon::prelude::*;
+
+use crate::sampling::{uniform_triangle, Pcg32};
+use crate::scene::PointLight;
+use crate::trace::TraceMesh;
+
+/// Default shadow rays per patch and light.
+pub const DEFAULT_LIGHT_SAMPLES: u32 = 16;
+
+/// Stream offset so the light's streams never coincide with the form factors' of one seed.
+const STREAM: u64 = 0x6c69_6768_7473_0000;
+
+/// The direct irradiance of point lights on every patch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DirectLight {
+    /// `H_pt` per patch and channel, W/m^2.
+    pub irradiance: Vec<[f64; 3]>,
+    /// Its standard error (0 where the estimate is exact: wholly lit or wholly shadowed).
+    pub std_error: Vec<[f64; 3]>,
+    /// `sum_i A_i H_pt_i`: the point lights' power arriving on the fronts of patches, W.
+    pub incident: [f64; 3],
+    /// `sum_l 4 pi I_l`: the power they radiate, W.
+    pub radiated: [f64; 3],
+    /// Shadow rays cast.
+    pub shadow_rays: u64,
+}
+
+/// The solid angle of triangle `(a, b, c)` seen from the origin, signed: positive when its
+/// right-hand normal `(b - a) x (c - a)` points away from the origin (Van Oosterom &
+/// Strackee 1983):
+/// `tan(Omega / 2) = a.(b x c) / (|a||b||c| + (a.b)|c| + (a.c)|b| + (b.c)|a|)`.
+pub fn triangle_solid_angle(a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let (la, lb, lc) = (a.length(), b.length(), c.length());
+    let triple = a.dot(b.cross(c));
+    let denom = la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la;
+    2.0 * triple.atan2(denom)
+}
+
+/// The solid angle patch `corners` (planar, convex, counter-clockwise from the front with unit
+/// normal `normal`) subtends at `p`, counting only its front side: 0 when `p` is behind or in
+/// its plane.
+pub fn patch_solid_angle(corners: &[DVec3], normal: DVec3, p: DVec3) -> f64 {
+    let height = (p - corners[0]).dot(normal);
+    if height <= 0.0 {
+        return 0.0;
+    }
+    // p is in front, so each fan triangle's normal points toward p: its signed angle is
+    // negative by the convention of `triangle_solid_angle`, hence the minus sign.
+    let v: Vec<DVec3> = corners.iter().map(|&c| c - p).collect();
+    let omega: f64 = (1..v.len() - 1)
+        .map(|k| -triangle_solid_angle(v[0], v[k], v[k + 1]))
+        .sum();
+    omega.max(0.0)
+}
+
+/// Stratified points of a convex patch with their area densities: an `m x m` jittered grid,
+/// bilinear over a quad (Jacobian `|dp/du x dp/dv|`), warped area-uniformly over a triangle.
+fn stratified_points(corners: &[DVec3], m: u32, rng: &mut Pcg32) -> Vec<(DVec3, f64)> {
+    let mut out = Vec::with_capacity((m * m) as usize);
+    for sy in 0..m {
+        for sx in 0..m {
+            let u = (f64::from(sx) + rng.next_f64()) / f64::from(m);
+            let v = (f64::from(sy) + rng.next_f64()) / f64::from(m);
+            if corners.len() == 4 {
+                let [a, b, c, d] = [corners[0], corners[1], corners[2], corners[3]];
+                let p = (1.0 - u) * (1.0 - v) * a + u * (1.0 - v) * b + u * v * c + (1.0 - u) * v * d;
+                let du = (1.0 - v) * (b - a) + v * (c - d);
+                let dv = (1.0 - u) * (d - a) + u * (c - b);
+                out.push((p, du.cross(dv).length()));
+            } else {
+                let p = uniform_triangle(DVec2::new(u, v), corners[0], corners[1], corners[2]);
+                out.push((p, 1.0));
+            }
+        }
+    }
+    out
+}
+
+/// The direct irradiance of `lights` on every patch of `mesh` (traced by `trace`, built from
+/// the same mesh), with `samples` shadow rays per patch and light (see the module doc).
+pub fn direct_irradiance(
+    mesh: &Mesh,
+    trace: &TraceMesh,
+    lights: &[PointLight],
+    samples: u32,
+    seed: u64,
+) -> DirectLight {
+    let m = (f64::from(samples.max(1)).sqrt().ceil() as u32).max(1);
+    let per_patch: Vec<([f64; 3], [f64; 3], u64)> = (0..mesh.patches.len())
+        .into_par_iter()
+        .map(|i| {
+            let patch = &mesh.patches[i];
+            let corners: Vec<DVec3> = patch
+                .corners()
+                .iter()
+                .map(|&c| mesh.vertices[c as usize])
+                .collect();
+            let mut rng = Pcg32::new(seed ^ STREAM, i as u64);
+            let (mut h, mut var, mut rays) = ([0.0; 3], [0.0; 3], 0u64);
+            for light in lights {
+                if light.intensity.is_black() {
+                    continue;
+                }
+                let omega = patch_solid_angle(&corners, patch.normal, light.position);
+                if omega <= 0.0 {
+                    continue;
+                }
+                let mut weights = Vec::with_capacity((m * m) as usize);
+                for (x, density) in stratified_points(&corners, m, &mut rng) {
+                    let d = light.position - x;
+                    let r2 = d.length_squared();
+                    let cos = d.dot(patch.normal) / r2.sqrt();
+                    if !(cos > 0.0) {
+                        continue;
+                    }
+                    rays += 1;
+                    let seen = trace.visible(x, i as u32, light.position, i as u32);
+                    weights.push((density * cos / r2, f64::from(u8::from(seen))));
+                }
+                let total: f64 = weights.iter().map(|w| w.0).sum();
+                let (vbar, spread) = if total > 0.0 {
+                    let vbar = weights.iter().map(|w| w.0 * w.1).sum::<f64>() / total;
+                    let s2: f64 = weights.iter().map(|w| (w.0 * (w.1 - vbar)).powi(2)).sum();
+                    (vbar, s2.sqrt() / total)
+                } else {
+                    (1.0, 0.0)
+                };
+                for c in 0..3 {
+                    let full = light.intensity.0[c] * omega / patch.area;
+                    h[c] += full * vbar;
+                    var[c] += (full * spread).powi(2);
+                }
+            }
+            (h, var.map(f64::sqrt), rays)
+        })
+        .collect();
+    let mut incident = [0.0; 3];
+    let mut radiated = [0.0; 3];
+    for l in lights {
+        for c in 0..3 {
+            radiated[c] += l.power().0[c];
+        }
+    }
+    let mut irradiance = Vec::with_capacity(per_patch.len());
+    let mut std_error = Vec::with_capacity(per_patch.len());
+    let mut shadow_rays = 0;
+    for (i, (h, se, rays)) in per_patch.into_iter().enumerate() {
+        for c in 0..3 {
+            incident[c] += mesh.patches[i].area * h[c];
+        }
+        irradiance.push(h);
+        std_error.push(se);
+        shadow_rays += rays;
+    }
+    DirectLight {
+        irradiance,
+        std_error,
+        incident,
+        radiated,
+        shadow_rays,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn solid_angles_of_a_cube_face_and_an_octant() {
+        // Each face of a cube subtends 4 pi / 6 at its centre.
+        let c = [
+            DVec3::new(-1.0, -1.0, 1.0),
+            DVec3::new(1.0, -1.0, 1.0),
+            DVec3::new(1.0, 1.0, 1.0),
+            DVec3::new(-1.0, 1.0, 1.0),
+        ];
+        // Facing the centre: the normal points down (-z), corners counter-clockwise from below.
+        let face: Vec<DVec3> = c.iter().rev().copied().collect();
+        let omega = patch_solid_angle(&face, -DVec3::Z, DVec3::ZERO);
+        assert!((omega - 4.0 * PI / 6.0).abs() < 1e-14, "{omega}");
+        // Seen from behind: nothing.
+        assert_eq!(patch_solid_angle(&c, DVec3::Z, DVec3::ZERO), 0.0);
+        // The octant triangle (x, y, z axes) subtends pi / 2 at the origin.
+        let t = [DVec3::X, DVec3::Z, DVec3::Y];
+        let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+        assert!(n.dot(DVec3::ONE) < 0.0, "normal faces the origin");
+        let omega = patch_solid_angle(&t, n, DVec3::ZERO);
+        assert!((omega - PI / 2.0).abs() < 1e-14, "{omega}");
+    }
+
+    #[test]
+    fn stratified_quad_points_carry_the_bilinear_jacobian() {
+        // A trapezoid: the densities integrate (mean over the unit square) to its area.
+        let q = [
+            DVec3::ZERO,
+            DVec3::new(3.0, 0.0, 0.0),
+            DVec3::new(2.0, 1.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+        ];
+        let pts = stratified_points(&q, 32, &mut Pcg32::new(1, 0));
+        let mean: f64 = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
+        assert!((mean - 2.0).abs() < 1e-12, "{mean}");
+    }
+}
