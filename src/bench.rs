@@ -11,15 +11,31 @@
 //! - solvers: time, iterations, final residual and working memory to reach residual 1e-6 on the
 //!   Monte Carlo matrix of the scene.
 //!
+//! Two rendering tables, on the default solve of the Cornell box:
+//! - render rays: build time of the acceleration structure and primary (closest-hit) and shadow
+//!   (any-hit) rays per second, BVH against grid, on the Cornell box mesh
+//!   ([`Renderer::ray_throughput`], 1024 x 1024 primary rays, `--quick` 512 x 512) and on a
+//!   level-4 mirror sphereflake of 7381 spheres alone ([`Renderer::sphere_throughput`]);
+//! - renders: seconds, rays per second and the RMS per-pixel standard error (% of the mean
+//!   luminance) of `gather` at 16 and 64 gather rays per pixel on 512 x 512 and at 256 on
+//!   128 x 128, and of noise-free `gouraud` on 512 x 512 (`--quick`: 256 x 256, no 256-ray row).
+//!   Only the indirect part of the gather's error falls as `N^-1/2` (the 4 shadow rays per
+//!   emitter patch stay), so it falls by at most about 2 from 16 to 64 rays.
+//!
 //! Timings are wall-clock on however many threads rayon has; run on an otherwise idle machine.
 
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use glam::DVec3;
 
 use crate::form_factor::{self, FormFactorKind, FormFactorMethod, FormFactorParams};
-use crate::pipeline::{self, SolveOptions};
-use crate::scene;
+use crate::pipeline::{self, SolveOptions, Solved};
+use crate::render::{
+    self, Accel, Camera, RayThroughput, RenderMode, RenderOptions, RenderStats, Renderer,
+    SpecularSphere,
+};
+use crate::scene::{self, CameraSpec, Scene};
 use crate::trace::{measure_throughput, TraceMesh};
 use solvers::{Problem, SolverKind};
 
@@ -226,6 +242,215 @@ pub fn run(quick: bool) -> Result<()> {
             );
         }
     }
+
+    let solved = pipeline::solve_scene(&scene, &SolveOptions::default(), &pipeline::NoProgress)
+        .context("solving the Cornell box")?;
+    print_render_rays(&scene, &solved, if quick { 512 } else { 1024 })?;
+    print_renders(&scene, &solved, &render_cases(quick))?;
+    Ok(())
+}
+
+/// Sphereflake level of the ray table (7381 spheres).
+const FLAKE_LEVEL: u32 = 4;
+
+/// One row of the render-ray table.
+#[derive(Clone, Copy, Debug)]
+struct RayRow {
+    scene: &'static str,
+    build_seconds: f64,
+    rays: RayThroughput,
+}
+
+/// The point light of the sphereflake's shadow rays (above the flake, to the camera's left).
+const FLAKE_LIGHT: DVec3 = DVec3::new(-3.0, 6.0, -2.0);
+
+/// Measures the Cornell box mesh (the scene's camera) and the sphereflake ([`flake_camera`]),
+/// BVH then grid, on `side x side` primary rays.
+fn ray_rows(scene: &Scene, solved: &Solved, side: u32) -> Result<Vec<RayRow>> {
+    let cornell_camera = render::camera_for(scene, solved, Some(side), Some(side));
+    let mut out = Vec::new();
+    for accel in [Accel::Bvh, Accel::Grid] {
+        let options = RenderOptions {
+            accel,
+            ..RenderOptions::default()
+        };
+        let start = Instant::now();
+        let renderer = Renderer::new(scene, solved, options)?;
+        let build_seconds = start.elapsed().as_secs_f64();
+        out.push(RayRow {
+            scene: "Cornell box",
+            build_seconds,
+            rays: renderer.ray_throughput(&cornell_camera),
+        });
+    }
+    let flake = flake_spheres();
+    let flake_camera = flake_camera(side);
+    for accel in [Accel::Bvh, Accel::Grid] {
+        let options = RenderOptions {
+            accel,
+            ..RenderOptions::default()
+        };
+        let renderer = Renderer::new(scene, solved, options)?;
+        let start = Instant::now();
+        let renderer = renderer.with_spheres(
+            flake.clone(),
+            render::whitted::MAX_DEPTH,
+            render::whitted::MIN_WEIGHT,
+        )?;
+        let build_seconds = start.elapsed().as_secs_f64();
+        out.push(RayRow {
+            scene: "sphereflake 4",
+            build_seconds,
+            rays: renderer
+                .sphere_throughput(&flake_camera, FLAKE_LIGHT)
+                .context("the sphereflake has spheres")?,
+        });
+    }
+    Ok(out)
+}
+
+/// The render-ray table (see the module doc).
+fn print_render_rays(scene: &Scene, solved: &Solved, side: u32) -> Result<()> {
+    let rows = ray_rows(scene, solved, side)?;
+    println!(
+        "\n## Render rays: BVH against grid ({side}x{side} primary rays, one shadow ray per hit)\n"
+    );
+    println!(
+        "Cornell box: the default solve's mesh ({} patches), Renderer::ray_throughput (shadow rays \
+         to a random emitter point from front-side hits); build = Renderer::new (the grid is built \
+         from the BVH, so its time includes the BVH's). Sphereflake: level {FLAKE_LEVEL}, {} mirror \
+         spheres alone, Renderer::sphere_throughput (shadow rays to a point light); build = the \
+         sphere index of Renderer::with_spheres.",
+        solved.mesh.patches.len(),
+        render::sphereflake(DVec3::ZERO, 1.0, DVec3::Y, FLAKE_LEVEL).len()
+    );
+    println!();
+    println!("| scene | accel | build s | primary Mrays/s | shadow Mrays/s | shadow rays |");
+    println!("|---|---|---:|---:|---:|---:|");
+    for r in rows {
+        println!(
+            "| {} | {} | {:.2e} | {:.2} | {:.2} | {} |",
+            r.scene,
+            r.rays.accel.name(),
+            r.build_seconds,
+            r.rays.primary_per_s / 1e6,
+            r.rays.shadow_per_s / 1e6,
+            r.rays.shadow
+        );
+    }
+    Ok(())
+}
+
+/// A mirror sphereflake of radius 1 at the origin, standing on +y.
+fn flake_spheres() -> Vec<SpecularSphere> {
+    render::sphereflake(DVec3::ZERO, 1.0, DVec3::Y, FLAKE_LEVEL)
+        .into_iter()
+        .map(|sphere| SpecularSphere {
+            sphere,
+            mirror: 0.8,
+            transmission: 0.0,
+            ior: 1.5,
+        })
+        .collect()
+}
+
+/// A view of [`flake_spheres`] from above and in front: the flake lies within radius 2 of its
+/// centre (`r (1 + 2/3 + 2/9 + ...)`), which the 40 degree field of view just holds.
+fn flake_camera(side: u32) -> Camera {
+    let fov_deg = 40.0_f64;
+    let distance = 2.0 / (fov_deg.to_radians() / 2.0).sin();
+    Camera::from_spec(&CameraSpec {
+        position: distance * DVec3::new(1.0, 0.8, -1.0).normalize(),
+        look_at: DVec3::ZERO,
+        up: DVec3::Y,
+        fov_deg,
+        width: side,
+        height: side,
+    })
+}
+
+/// One render of the render table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RenderCase {
+    mode: RenderMode,
+    side: u32,
+    gather_rays: u32,
+}
+
+/// The rows of the render table (see the module doc).
+fn render_cases(quick: bool) -> Vec<RenderCase> {
+    let side = if quick { 256 } else { 512 };
+    let case = |mode, side, gather_rays| RenderCase {
+        mode,
+        side,
+        gather_rays,
+    };
+    let mut cases = vec![
+        case(RenderMode::Gather, side, 16),
+        case(RenderMode::Gather, side, 64),
+    ];
+    if !quick {
+        cases.push(case(RenderMode::Gather, 128, 256));
+    }
+    cases.push(case(RenderMode::Gouraud, side, 64));
+    cases
+}
+
+/// Renders every case of `cases` through the scene's camera at the case's size.
+fn render_stats(scene: &Scene, solved: &Solved, cases: &[RenderCase]) -> Result<Vec<RenderStats>> {
+    cases
+        .iter()
+        .map(|c| {
+            let options = RenderOptions {
+                mode: c.mode,
+                gather_rays: c.gather_rays,
+                ..RenderOptions::default()
+            };
+            let camera = render::camera_for(scene, solved, Some(c.side), Some(c.side));
+            let rendered = Renderer::new(scene, solved, options)?
+                .render(&camera, &pipeline::NoProgress)
+                .with_context(|| format!("rendering {c:?}"))?;
+            Ok(rendered.stats)
+        })
+        .collect()
+}
+
+/// The render table: speed against per-pixel noise.
+fn print_renders(scene: &Scene, solved: &Solved, cases: &[RenderCase]) -> Result<()> {
+    let sizes: Vec<String> = cases.iter().fold(Vec::new(), |mut v, c| {
+        let s = format!("{0}x{0}", c.side);
+        if !v.contains(&s) {
+            v.push(s);
+        }
+        v
+    });
+    println!(
+        "\n## Renders of the Cornell box: speed against error ({}; BVH, 1 spp, 4 shadow rays per \
+         emitter patch)\n",
+        sizes.join(", ")
+    );
+    println!(
+        "Error: RMS over pixels of the renderer's per-pixel standard error estimate, in % of the \
+         mean pixel luminance (gouraud has no sampling noise)."
+    );
+    println!();
+    println!("| render mode | size | gather rays | seconds | rays/s | rms std error % |");
+    println!("|---|---|---:|---:|---:|---:|");
+    for (c, s) in cases.iter().zip(render_stats(scene, solved, cases)?) {
+        let gather = match c.mode {
+            RenderMode::Gather | RenderMode::Phong => c.gather_rays.to_string(),
+            _ => "-".to_string(),
+        };
+        println!(
+            "| {} | {}x{} | {gather} | {:.3} | {:.3e} | {:.3} |",
+            c.mode.name(),
+            s.width,
+            s.height,
+            s.seconds,
+            s.rays_per_second(),
+            100.0 * s.relative_std_error()
+        );
+    }
     Ok(())
 }
 
@@ -256,4 +481,115 @@ fn emitting_patches(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<u3
     (0..mesh.patches.len() as u32)
         .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn coarse_cornell() -> (Scene, Solved) {
+        let scene = scene::cornell_box();
+        let options = SolveOptions {
+            max_edge: Some(120.0),
+            ..SolveOptions::default()
+        };
+        let solved = pipeline::solve_scene(&scene, &options, &pipeline::NoProgress)
+            .expect("the coarse Cornell box solves");
+        (scene, solved)
+    }
+
+    /// The flake camera frames the flake: the centre pixel hits it, the corners miss, and a
+    /// fair share of the image is flake; the Cornell rows shadow-test most primary hits.
+    #[test]
+    fn ray_rows_measure_what_they_claim() {
+        let (scene, solved) = coarse_cornell();
+        let side = 64;
+        let rows = ray_rows(&scene, &solved, side).expect("ray rows");
+        assert_eq!(rows.len(), 4);
+        let primary = u64::from(side * side);
+        for r in &rows {
+            assert_eq!(r.rays.primary, primary, "{r:?}");
+            assert!(r.rays.shadow <= primary, "{r:?}");
+            assert!(
+                r.build_seconds.is_finite() && r.build_seconds >= 0.0,
+                "{r:?}"
+            );
+            assert!(
+                r.rays.primary_per_s > 0.0 && r.rays.shadow_per_s > 0.0,
+                "{r:?}"
+            );
+        }
+        // Both structures answer the same queries.
+        assert_eq!(rows[0].rays.shadow, rows[1].rays.shadow);
+        assert_eq!(rows[2].rays.shadow, rows[3].rays.shadow);
+        // The Cornell camera sees the inside of the box: nearly every pixel is a front hit.
+        assert!(rows[0].rays.shadow > primary * 9 / 10, "{:?}", rows[0]);
+        let flake = flake_spheres();
+        let cam = flake_camera(side);
+        let hits = |x: f64, y: f64| {
+            let ray = cam.ray(x, y);
+            flake
+                .iter()
+                .any(|s| s.sphere.intersect(&ray, 0.0, f64::INFINITY).is_some())
+        };
+        let s = f64::from(side);
+        assert!(hits(s / 2.0, s / 2.0), "centre pixel misses the flake");
+        for (x, y) in [
+            (0.5, 0.5),
+            (s - 0.5, 0.5),
+            (0.5, s - 0.5),
+            (s - 0.5, s - 0.5),
+        ] {
+            assert!(!hits(x, y), "corner ({x}, {y}) hits the flake");
+        }
+        let share = rows[2].rays.shadow as f64 / primary as f64;
+        assert!(
+            (0.2..0.9).contains(&share),
+            "flake covers {share} of the image"
+        );
+    }
+
+    /// The render rows report their cases; gouraud has no noise; gather noise falls with the
+    /// gather rays no faster than `N^-1/2` (only its indirect part depends on N).
+    #[test]
+    fn render_rows_show_speed_against_error() {
+        let (scene, solved) = coarse_cornell();
+        let cases = [
+            RenderCase {
+                mode: RenderMode::Gather,
+                side: 32,
+                gather_rays: 16,
+            },
+            RenderCase {
+                mode: RenderMode::Gather,
+                side: 32,
+                gather_rays: 64,
+            },
+            RenderCase {
+                mode: RenderMode::Gouraud,
+                side: 32,
+                gather_rays: 64,
+            },
+        ];
+        let stats = render_stats(&scene, &solved, &cases).expect("renders");
+        for (c, s) in cases.iter().zip(&stats) {
+            assert_eq!((s.width, s.height), (c.side, c.side), "{c:?}");
+            assert_eq!(s.options.mode, c.mode);
+            assert_eq!(s.primary_rays, u64::from(c.side * c.side), "{c:?}");
+            assert!(s.mean_luminance > 0.0 && s.rays_per_second() > 0.0, "{s:?}");
+        }
+        assert_eq!(stats[2].rms_std_error, 0.0, "gouraud has no sampling noise");
+        assert_eq!(stats[2].gather_rays, 0);
+        assert!(stats[1].gather_rays > 3 * stats[0].gather_rays);
+        let ratio = stats[0].relative_std_error() / stats[1].relative_std_error();
+        assert!(
+            (1.0..2.2).contains(&ratio),
+            "error ratio 16 -> 64 gather rays {ratio}: {:?} {:?}",
+            stats[0],
+            stats[1]
+        );
+        assert_eq!(render_cases(true).len(), 3);
+        assert!(render_cases(true).iter().all(|c| c.side == 256));
+        assert_eq!(render_cases(false).len(), 4);
+    }
 }
