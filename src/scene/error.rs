@@ -218,6 +218,54 @@ pub enum SceneError {
         vertex_count: usize,
     },
 
+    /// An OBJ `vn` has a non-finite component or zero length.
+    #[error(
+        "{}: vertex normal {:?} must be finite and of non-zero length",
+        loc(path, Some(*line)),
+        value
+    )]
+    BadVertexNormal {
+        path: PathBuf,
+        line: usize,
+        value: [f64; 3],
+    },
+
+    /// An OBJ face corner refers to a normal that does not exist (0, or beyond the `vn`s so
+    /// far).
+    #[error(
+        "{}: normal index {index} is out of range ({normal_count} vn statement(s) so far)",
+        loc(path, Some(*line))
+    )]
+    BadNormalIndex {
+        path: PathBuf,
+        line: usize,
+        index: i64,
+        normal_count: usize,
+    },
+
+    /// Some corners of an OBJ face have a normal index and others do not.
+    #[error(
+        "{}: {with_normal} of the face's {corners} corners have a normal index (`v//vn`); give \
+         all corners one or none",
+        loc(path, Some(*line))
+    )]
+    PartialFaceNormals {
+        path: PathBuf,
+        line: usize,
+        with_normal: usize,
+        corners: usize,
+    },
+
+    /// An MTL material's highlight terms (`Ks`, `Ns`) are unusable (see
+    /// [`super::Optics::problem`]); `line` is the offending statement.
+    #[error("{}: material `{material}`: {reason}", loc(path, Some(*line)))]
+    InvalidMtlOptics {
+        path: PathBuf,
+        line: usize,
+        material: String,
+        reason: String,
+    },
+
     /// An OBJ or MTL statement is malformed (a bad number, too few values, a value before
     /// `newmtl`).
     #[error("{}: {message}", loc(path, Some(*line)))]

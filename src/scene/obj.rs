@@ -1,10 +1,15 @@
 //! Wavefront OBJ/MTL reading: a small line-based parser of the subset radiosity needs.
 //!
-//! Read: `v x y z [w]`, `f i[/t][/n] ...` (1-based or negative relative indices), `g`/`o` names,
-//! `usemtl`, `mtllib`; from MTL: `newmtl`, `Kd` (reflectance) and `Ke` (emitted exitance,
-//! W/m^2), each with 1 (grey) or 3 values. Everything else (texture coordinates, normals,
-//! smoothing groups, free-form geometry) is ignored; statements that drop geometry (`l`, `p`,
-//! curves) and unknown keywords come back as warnings.
+//! Read: `v x y z [w]`, `vn x y z` (normalised), `f v[/vt][/vn] ...` (1-based or negative
+//! relative indices for both `v` and `vn`), `g`/`o` names, `usemtl`, `mtllib`; from MTL:
+//! `newmtl`, `Kd` (reflectance), `Ke` (emitted exitance, W/m^2) and `Ks` (highlight
+//! coefficient, `Optics::specular`), each with 1 (grey) or 3 values, and `Ns` (highlight
+//! exponent, `Optics::shininess`). Face normals land in `Surface::normals`, one per corner of
+//! each face. Everything else is ignored: texture coordinates (`vt` and the `vt` index of
+//! corners), smoothing groups, free-form geometry, and in MTL `d`/`Tr` (dissolve), `Ni`
+//! (index of refraction), `illum`, `Ka` and texture maps (the MTL illumination models do not
+//! map onto radiosity's diffuse-plus-optics materials); statements that drop geometry (`l`,
+//! `p`, curves) and unknown OBJ keywords come back as warnings.
 //!
 //! Why not `tobj`: it panics on valid one-value colours (`Kd 0.8`), does not report line numbers,
 //! and accepts `nan` coordinates; every error here names the file and line. The integration
@@ -15,8 +20,11 @@
 //! | surface of a face | the latest `g` or `o` name; faces before any get the file stem (`"default"` for a bare `g`) |
 //! | several `usemtl` in one surface | split into surfaces named `"<surface>/<mtl name>"` |
 //! | face without `usemtl` | material `"default"` (reflectance 0.5, no emission), with a warning |
-//! | zero-area face | skipped, with a warning naming the line |
+//! | zero-area face | skipped (its normals with it), with a warning naming the line |
+//! | face normals on its back side (`vn . N <= 0` at a corner, flipped winding) | normals dropped (face shaded flat), with a warning naming the line |
 //! | non-planar / self-intersecting face, NaN vertex, bad index, < 3 vertices | error naming file and line |
+//! | `vn` non-finite or of zero length, normal index out of range, normals on only some corners of a face | error naming file and line |
+//! | `Ks` outside [0, 1], `Ns` outside [0, 1e5] (`Optics::problem`) | error naming the MTL file and line |
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -24,7 +32,7 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 use meshing::{Polygon, PolygonError};
 
-use super::{Material, Scene, SceneError, Surface};
+use super::{Material, Optics, Scene, SceneError, Surface};
 use crate::color::Rgb;
 
 /// Material given to OBJ faces that have no `usemtl`.
@@ -34,7 +42,6 @@ const DEFAULT_REFLECTANCE: f64 = 0.5;
 /// Statements that carry nothing radiosity uses; skipped silently.
 const IGNORED: &[&str] = &[
     "vt",
-    "vn",
     "vp",
     "s",
     "mg",
@@ -70,6 +77,8 @@ struct RawFace {
     /// The `usemtl` name in force, with its line.
     material: Option<String>,
     vertices: Vec<DVec3>,
+    /// Unit corner normals from `v//vn` or `v/vt/vn`, one per vertex, or None.
+    normals: Option<Vec<DVec3>>,
 }
 
 /// An OBJ file as read: faces with resolved vertex positions.
@@ -89,6 +98,8 @@ struct MtlMaterial {
     name: String,
     reflectance: Rgb,
     emission: Rgb,
+    /// `Ks` and `Ns`; the other terms keep their defaults.
+    optics: Optics,
     /// The file it came from, for naming clashes.
     file: PathBuf,
 }
@@ -223,6 +234,7 @@ pub(crate) fn obj_surfaces(
                         name: DEFAULT_MATERIAL.to_string(),
                         reflectance: Rgb::splat(DEFAULT_REFLECTANCE),
                         emission: Rgb::BLACK,
+                        optics: Optics::default(),
                         file: PathBuf::new(),
                     },
                 )
@@ -260,9 +272,29 @@ pub(crate) fn obj_surfaces(
         .zip(&key_material)
         .map(|(name, &material)| Surface::new(name.clone(), material, Vec::new()))
         .collect();
+    // Corner normals of each kept face, parallel to `faces` (a skipped face pushes neither).
+    let mut normals: Vec<Vec<Option<Vec<DVec3>>>> = vec![Vec::new(); surfaces.len()];
     for (f, &k) in obj.faces.into_iter().zip(&key_of_face) {
-        match Polygon::new(f.vertices) {
-            Ok(p) => surfaces[k].faces.push(p),
+        match Polygon::new(f.vertices.clone()) {
+            Ok(p) => {
+                let n = f.normals.and_then(|n| {
+                    let n = corner_normals(&f.vertices, &n, &p);
+                    if n.iter().all(|n| n.dot(p.normal()) > 0.0) {
+                        Some(n)
+                    } else {
+                        warnings.push(format!(
+                            "{}:{}: the normals of a face of surface `{}` point to its back \
+                             side (flipped winding?); the face is shaded flat",
+                            obj.path.display(),
+                            f.line,
+                            surfaces[k].name
+                        ));
+                        None
+                    }
+                });
+                surfaces[k].faces.push(p);
+                normals[k].push(n);
+            }
             Err(PolygonError::ZeroArea { .. }) => warnings.push(format!(
                 "{}:{}: skipped a zero-area face of surface `{}`",
                 obj.path.display(),
@@ -280,6 +312,11 @@ pub(crate) fn obj_surfaces(
             }
         }
     }
+    for (s, n) in surfaces.iter_mut().zip(normals) {
+        if n.iter().any(Option::is_some) {
+            s.normals = n;
+        }
+    }
     surfaces.retain(|s| {
         if s.faces.is_empty() {
             warnings.push(format!(
@@ -293,10 +330,30 @@ pub(crate) fn obj_surfaces(
     Ok(surfaces)
 }
 
+/// The normals of `raw` corners (`raw_normals`, parallel to `raw`) at the vertices of `p`,
+/// which [`Polygon::new`] made from `raw` by dropping repeated consecutive vertices: its
+/// vertices are a subsequence of `raw`, bit for bit, matched here greedily in order.
+fn corner_normals(raw: &[DVec3], raw_normals: &[DVec3], p: &Polygon) -> Vec<DVec3> {
+    let mut next = 0;
+    p.vertices()
+        .iter()
+        .map(|v| {
+            let i = (next..raw.len())
+                .find(|&i| raw[i] == *v)
+                .unwrap_or(next.min(raw.len() - 1));
+            next = i + 1;
+            raw_normals[i]
+        })
+        .collect()
+}
+
 /// Adds `m` to `materials` unless an equal one (same name and values) is there; a different
 /// material of the same name is added as `"<name> (<mtl file name>)"`.
 fn intern_material(materials: &mut Vec<Material>, m: &MtlMaterial) -> usize {
-    let candidate = |name: String| Material::diffuse(name, m.reflectance, m.emission);
+    let candidate = |name: String| Material {
+        optics: m.optics,
+        ..Material::diffuse(name, m.reflectance, m.emission)
+    };
     let mut wanted = candidate(m.name.clone());
     if let Some(i) = materials.iter().position(|x| x.name == wanted.name) {
         if materials[i] == wanted {
@@ -373,6 +430,7 @@ impl Skipped {
 
 fn parse_obj(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<ObjFile, SceneError> {
     let mut vertices: Vec<DVec3> = Vec::new();
+    let mut normals: Vec<DVec3> = Vec::new();
     let mut obj = ObjFile {
         path: path.to_path_buf(),
         groups: vec![file_stem(path)],
@@ -414,10 +472,37 @@ fn parse_obj(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<ObjF
                 }
                 vertices.push(DVec3::from_array(p));
             }
+            "vn" => {
+                let coords: Vec<&str> = tokens.collect();
+                if coords.len() != 3 {
+                    return Err(syntax(
+                        path,
+                        line,
+                        format!("vertex normal needs 3 components, got {}", coords.len()),
+                    ));
+                }
+                let mut n = [0.0; 3];
+                for (c, t) in n.iter_mut().zip(&coords) {
+                    *c = parse_number(path, line, t)?;
+                }
+                let unit =
+                    DVec3::from_array(n)
+                        .try_normalize()
+                        .ok_or(SceneError::BadVertexNormal {
+                            path: path.to_path_buf(),
+                            line,
+                            value: n,
+                        })?;
+                normals.push(unit);
+            }
             "f" => {
                 let mut face = Vec::new();
+                let mut face_normals = Vec::new();
+                let mut corners = 0;
                 for t in tokens {
-                    let first = t.split('/').next().unwrap_or("");
+                    corners += 1;
+                    let mut fields = t.split('/');
+                    let first = fields.next().unwrap_or("");
                     let index: i64 = first.parse().map_err(|_| {
                         syntax(
                             path,
@@ -425,23 +510,40 @@ fn parse_obj(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<ObjF
                             format!("`{}` is not a vertex index", shorten(t)),
                         )
                     })?;
-                    let n = vertices.len();
-                    let resolved = if index > 0 {
-                        usize::try_from(index - 1).ok().filter(|&k| k < n)
-                    } else if index < 0 {
-                        usize::try_from(index.unsigned_abs())
-                            .ok()
-                            .and_then(|back| n.checked_sub(back))
-                    } else {
-                        None
-                    };
-                    let k = resolved.ok_or(SceneError::BadIndex {
+                    let k = resolve_index(index, vertices.len()).ok_or(SceneError::BadIndex {
                         path: path.to_path_buf(),
                         line,
                         index,
-                        vertex_count: n,
+                        vertex_count: vertices.len(),
                     })?;
                     face.push(vertices[k]);
+                    // `v`, `v/vt`, `v//vn`, `v/vt/vn`: the normal is the third field.
+                    if let Some(field) = fields.nth(1).filter(|f| !f.is_empty()) {
+                        let index: i64 = field.parse().map_err(|_| {
+                            syntax(
+                                path,
+                                line,
+                                format!("`{}` is not a normal index", shorten(t)),
+                            )
+                        })?;
+                        let k = resolve_index(index, normals.len()).ok_or(
+                            SceneError::BadNormalIndex {
+                                path: path.to_path_buf(),
+                                line,
+                                index,
+                                normal_count: normals.len(),
+                            },
+                        )?;
+                        face_normals.push(normals[k]);
+                    }
+                }
+                if !face_normals.is_empty() && face_normals.len() != corners {
+                    return Err(SceneError::PartialFaceNormals {
+                        path: path.to_path_buf(),
+                        line,
+                        with_normal: face_normals.len(),
+                        corners,
+                    });
                 }
                 if face.len() < 3 {
                     return Err(SceneError::TooFewFaceVertices {
@@ -455,6 +557,7 @@ fn parse_obj(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<ObjF
                     group,
                     material: material.clone(),
                     vertices: face,
+                    normals: (!face_normals.is_empty()).then_some(face_normals),
                 });
             }
             "g" | "o" => {
@@ -502,6 +605,20 @@ fn parse_obj(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<ObjF
     Ok(obj)
 }
 
+/// The 0-based position of OBJ index `index` (1-based, or negative counting back from the
+/// latest) among `count` items, if it is in range.
+fn resolve_index(index: i64, count: usize) -> Option<usize> {
+    if index > 0 {
+        usize::try_from(index - 1).ok().filter(|&k| k < count)
+    } else if index < 0 {
+        usize::try_from(index.unsigned_abs())
+            .ok()
+            .and_then(|back| count.checked_sub(back))
+    } else {
+        None
+    }
+}
+
 fn obj_dir(path: &Path) -> PathBuf {
     path.parent().map(Path::to_path_buf).unwrap_or_default()
 }
@@ -534,7 +651,8 @@ fn load_mtls(obj: &ObjFile, warnings: &mut Vec<String>) -> Result<Vec<MtlMateria
     Ok(out)
 }
 
-/// Parses and validates an MTL file: `Kd` in [0, 1), `Ke` >= 0, all finite.
+/// Parses and validates an MTL file: `Kd` in [0, 1), `Ke` >= 0, all finite; `Ks` and `Ns` as
+/// [`Optics::problem`] requires.
 fn parse_mtl(
     text: &str,
     path: &Path,
@@ -544,6 +662,8 @@ fn parse_mtl(
         m: MtlMaterial,
         kd_line: Option<usize>,
         ke_line: Option<usize>,
+        ks_line: Option<usize>,
+        ns_line: Option<usize>,
         line: usize,
     }
     let mut out: Vec<Pending> = Vec::new();
@@ -565,14 +685,17 @@ fn parse_mtl(
                         name,
                         reflectance: Rgb::BLACK,
                         emission: Rgb::BLACK,
+                        optics: Optics::default(),
                         file: path.to_path_buf(),
                     },
                     kd_line: None,
                     ke_line: None,
+                    ks_line: None,
+                    ns_line: None,
                     line,
                 });
             }
-            "Kd" | "Ke" => {
+            "Kd" | "Ke" | "Ks" => {
                 let Some(p) = out.last_mut() else {
                     return Err(syntax(path, line, format!("`{keyword}` before any newmtl")));
                 };
@@ -596,13 +719,35 @@ fn parse_mtl(
                         ))
                     }
                 };
-                if keyword == "Kd" {
-                    p.m.reflectance = colour;
-                    p.kd_line = Some(line);
-                } else {
-                    p.m.emission = colour;
-                    p.ke_line = Some(line);
+                match keyword {
+                    "Kd" => {
+                        p.m.reflectance = colour;
+                        p.kd_line = Some(line);
+                    }
+                    "Ke" => {
+                        p.m.emission = colour;
+                        p.ke_line = Some(line);
+                    }
+                    _ => {
+                        p.m.optics.specular = colour;
+                        p.ks_line = Some(line);
+                    }
                 }
+            }
+            "Ns" => {
+                let Some(p) = out.last_mut() else {
+                    return Err(syntax(path, line, "`Ns` before any newmtl".into()));
+                };
+                let values: Vec<&str> = tokens.collect();
+                let [v] = values.as_slice() else {
+                    return Err(syntax(
+                        path,
+                        line,
+                        format!("`Ns` needs 1 number, got {} values", values.len()),
+                    ));
+                };
+                p.m.optics.shininess = parse_number(path, line, v)?;
+                p.ns_line = Some(line);
             }
             _ => {}
         }
@@ -623,6 +768,24 @@ fn parse_mtl(
             p.ke_line,
             &Material::diffuse(p.m.name.clone(), p.m.reflectance, p.m.emission),
         )?;
+        if let Some(reason) = p.m.optics.problem(p.m.reflectance) {
+            // Only Ks and Ns are read, so the problem is one of theirs: Ks if it alone fails.
+            let ks_alone = Optics {
+                specular: p.m.optics.specular,
+                ..Optics::default()
+            };
+            let line = if ks_alone.problem(p.m.reflectance).is_some() {
+                p.ks_line
+            } else {
+                p.ns_line
+            };
+            return Err(SceneError::InvalidMtlOptics {
+                path: path.to_path_buf(),
+                line: line.unwrap_or(p.line),
+                material: p.m.name,
+                reason,
+            });
+        }
         materials.push(p.m);
     }
     Ok(materials)
@@ -651,7 +814,10 @@ mod tests {
 
     #[test]
     fn groups_become_surfaces_and_negative_indices_resolve() {
-        let text = format!("{SQUARE}g a\nf 1 2 3\ng b\nf -4/1/1 -2//3 -1\ng a\nf 1 3 4\n");
+        let text = format!(
+            "{SQUARE}vn 0 0 1\nvn 0 0 1\nvn 0 0 1\ng a\nf 1 2 3\ng b\nf -4/1/1 -2//3 -1//-2\n\
+             g a\nf 1 3 4\n"
+        );
         let (s, m, w) = parse(&text).unwrap();
         let names: Vec<&str> = s.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["a", "b"], "surfaces {names:?}");
@@ -778,12 +944,113 @@ mod tests {
     }
 
     #[test]
+    fn vertex_normals_fill_surface_normals_aligned_with_faces() {
+        // Face 1 (line 9) is zero-area and skipped; face 3 (line 11) repeats vertex 3, which
+        // Polygon::new drops along with its normal; face 4 has no normals.
+        let text = format!(
+            "{SQUARE}v 2 0 0\nvn 0 0 2\nvn 0.6 0 0.8\nvn 0 0.6 0.8\n\
+             f 1//1 2//1 5//1\nf 1//1 2//2 3//3\nf 1//-3 3//-2 3//-1 4//-1\nf 1 3 4\n"
+        );
+        let (s, _, w) = parse(&text).unwrap();
+        assert_eq!(s[0].faces.len(), 3, "{w:?}");
+        let n = &s[0].normals;
+        assert_eq!(n.len(), 3, "one entry per kept face: {n:?}");
+        let z = DVec3::Z;
+        let (a, b) = (DVec3::new(0.6, 0.0, 0.8), DVec3::new(0.0, 0.6, 0.8));
+        assert_eq!(n[0].as_deref(), Some(&[z, a, b][..]));
+        assert_eq!(n[1].as_deref(), Some(&[z, a, b][..]));
+        assert_eq!(n[2], None);
+        assert!(w.iter().any(|w| w.contains("t.obj:9:")), "{w:?}");
+    }
+
+    #[test]
+    fn normal_errors_name_the_line() {
+        let head = format!("{SQUARE}vn 0 0 1\n");
+        for (tail, needle) in [
+            ("vn nan 0 1\n", "t.obj:6: vertex normal"),
+            ("vn 0 0 0\n", "t.obj:6: vertex normal"),
+            ("vn 0 1\n", "t.obj:6: vertex normal needs 3"),
+            ("f 1//1 2//2 3//1\n", "t.obj:6: normal index 2"),
+            ("f 1//1 2//-2 3//1\n", "t.obj:6: normal index -2"),
+            ("f 1//0 2//1 3//1\n", "t.obj:6: normal index 0"),
+            ("f 1//1 2 3//1\n", "t.obj:6: 2 of the face's 3 corners"),
+            (
+                "f 1//x 2//1 3//1\n",
+                "t.obj:6: `1//x` is not a normal index",
+            ),
+        ] {
+            let e = parse(&format!("{head}{tail}")).unwrap_err();
+            assert!(e.to_string().contains(needle), "{tail:?}: {e}");
+        }
+        let e = parse(&format!("{head}f 1//1 2//1 3\n")).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SceneError::PartialFaceNormals {
+                    line: 6,
+                    with_normal: 2,
+                    corners: 3,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn back_facing_normals_are_dropped_with_a_warning() {
+        let text = format!("{SQUARE}vn 0 0 1\nvn 0 0 -1\nf 1//1 2//1 3//2\nf 1//1 3//1 4//1\n");
+        let (s, _, w) = parse(&text).unwrap();
+        assert_eq!(s[0].faces.len(), 2);
+        assert_eq!(s[0].normals[0], None);
+        assert!(s[0].normals[1].is_some());
+        assert!(
+            w.iter()
+                .any(|w| w.contains("t.obj:7:") && w.contains("back side")),
+            "{w:?}"
+        );
+    }
+
+    #[test]
+    fn mtl_highlight_terms_and_their_errors() {
+        let mut w = Vec::new();
+        let m = parse_mtl(
+            "newmtl a\nKd 0.5\nKs 0.25 0.5 1\nNs 96\nd 0.5\nNi 1.4\nillum 2\nnewmtl b\nKd 0.5\n",
+            Path::new("m.mtl"),
+            &mut w,
+        )
+        .unwrap();
+        assert_eq!(m[0].optics.specular, Rgb::new(0.25, 0.5, 1.0));
+        assert_eq!(m[0].optics.shininess, 96.0);
+        assert_eq!(m[0].optics.ior, Optics::default().ior, "Ni is ignored");
+        assert!(m[0].optics.mirror.is_black() && m[0].optics.transmission.is_black());
+        assert_eq!(m[1].optics, Optics::default());
+        for (text, line) in [
+            ("newmtl a\nKd 0.5\nKs 1.5\nNs 10\n", 3),
+            ("newmtl a\nKd 0.5\nNs 10\nKs 0 nan 0\n", 4),
+            ("newmtl a\nKd 0.5\nKs 0.5\nNs -1\n", 4),
+            ("newmtl a\nKd 0.5\nNs 1e6\n", 3),
+        ] {
+            let e = parse_mtl(text, Path::new("m.mtl"), &mut Vec::new()).unwrap_err();
+            assert!(
+                matches!(&e, SceneError::InvalidMtlOptics { line: l, .. } if *l == line)
+                    && e.to_string()
+                        .contains(&format!("m.mtl:{line}: material `a`")),
+                "{text:?}: {e}"
+            );
+        }
+        let e = parse_mtl("newmtl a\nNs 1 2\n", Path::new("m.mtl"), &mut Vec::new()).unwrap_err();
+        assert!(e.to_string().contains("m.mtl:2:"), "{e}");
+    }
+
+    #[test]
     fn interning_reuses_equal_materials_and_renames_clashes() {
         let mut ms = Vec::new();
         let m = |r: f64| MtlMaterial {
             name: "w".into(),
             reflectance: Rgb::splat(r),
             emission: Rgb::BLACK,
+            optics: Optics::default(),
             file: PathBuf::from("x/a.mtl"),
         };
         assert_eq!(intern_material(&mut ms, &m(0.5)), 0);
@@ -791,5 +1058,17 @@ mod tests {
         assert_eq!(intern_material(&mut ms, &m(0.4)), 1);
         assert_eq!(ms[1].name, "w (a.mtl)");
         assert_eq!(intern_material(&mut ms, &m(0.4)), 1);
+        let shiny = MtlMaterial {
+            optics: Optics {
+                specular: Rgb::splat(0.5),
+                ..Optics::default()
+            },
+            ..m(0.5)
+        };
+        let mut ms = Vec::new();
+        assert_eq!(intern_material(&mut ms, &m(0.5)), 0);
+        assert_eq!(intern_material(&mut ms, &shiny), 1, "optics differ: {ms:?}");
+        assert_eq!(intern_material(&mut ms, &shiny), 1);
+        assert_eq!(ms[1].optics.specular, Rgb::splat(0.5));
     }
 }
