@@ -93,7 +93,8 @@ fn stratified_points(corners: &[DVec3], m: u32, rng: &mut Pcg32) -> Vec<(DVec3, 
             let v = (f64::from(sy) + rng.next_f64()) / f64::from(m);
             if corners.len() == 4 {
                 let [a, b, c, d] = [corners[0], corners[1], corners[2], corners[3]];
-                let p = (1.0 - u) * (1.0 - v) * a + u * (1.0 - v) * b + u * v * c + (1.0 - u) * v * d;
+                let p =
+                    (1.0 - u) * (1.0 - v) * a + u * (1.0 - v) * b + u * v * c + (1.0 - u) * v * d;
                 let du = (1.0 - v) * (b - a) + v * (c - d);
                 let dv = (1.0 - u) * (d - a) + u * (c - b);
                 out.push((p, du.cross(dv).length()));
@@ -140,7 +141,7 @@ pub fn direct_irradiance(
                     let d = light.position - x;
                     let r2 = d.length_squared();
                     let cos = d.dot(patch.normal) / r2.sqrt();
-                    if !(cos > 0.0) {
+                    if cos.is_nan() || cos <= 0.0 {
                         continue;
                     }
                     rays += 1;
@@ -167,8 +168,8 @@ pub fn direct_irradiance(
     let mut incident = [0.0; 3];
     let mut radiated = [0.0; 3];
     for l in lights {
-        for c in 0..3 {
-            radiated[c] += l.power().0[c];
+        for (r, p) in radiated.iter_mut().zip(l.power().0) {
+            *r += p;
         }
     }
     let mut irradiance = Vec::with_capacity(per_patch.len());

@@ -238,6 +238,12 @@ struct ImageArgs {
     /// Ray-tree depth: specular bounces along a path.
     #[arg(long, default_value_t = render::whitted::MAX_DEPTH)]
     max_depth: u32,
+    /// Ray-tree weight cutoff: a branch whose product of coefficients falls below it stops.
+    #[arg(long, default_value_t = render::whitted::MIN_WEIGHT)]
+    min_weight: f64,
+    /// Highlight lobe of point lights on materials with `specular`: blinn or phong.
+    #[arg(long, default_value = "blinn")]
+    highlight: render::Highlight,
 }
 
 /// Parses "x,y,z,radius,mirror,transmission[,ior]".
@@ -321,6 +327,8 @@ impl ImageArgs {
             spheres: Vec::new(),
             sphereflake: None,
             max_depth: render::whitted::MAX_DEPTH,
+            min_weight: render::whitted::MIN_WEIGHT,
+            highlight: render::Highlight::Blinn,
         }
     }
 
@@ -337,8 +345,12 @@ impl ImageArgs {
             gather_rays: self.gather_rays,
             shadow_rays: self.shadow_rays,
             seed,
+            highlight: self.highlight,
         };
         options.check()?;
+        if !(0.0..1.0).contains(&self.min_weight) {
+            bail!("--min-weight must lie in [0, 1), got {}", self.min_weight);
+        }
         for (v, what) in [(self.width, "--width"), (self.height, "--height")] {
             if let Some(v) = v {
                 if v == 0 || v > radiosity::scene::MAX_IMAGE_SIDE {
@@ -527,11 +539,7 @@ fn run_render(
     spheres.extend(image.spheres.iter().copied());
     spheres.extend(image.sphereflake.iter().flat_map(|f| f.0.iter().copied()));
     let rendered = render::Renderer::new(scene, solved, *options)?
-        .with_spheres(
-            spheres.clone(),
-            image.max_depth,
-            render::whitted::MIN_WEIGHT,
-        )?
+        .with_spheres(spheres.clone(), image.max_depth, image.min_weight)?
         .render(&camera, progress)
         .with_context(|| format!("rendering scene '{}'", scene.name))?;
     let exposure = image

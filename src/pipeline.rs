@@ -364,7 +364,9 @@ pub fn solve_scene(
     let source: Vec<[f64; 3]> = match &direct {
         None => emission.clone(),
         Some(d) => (0..n)
-            .map(|i| std::array::from_fn(|c| emission[i][c] + reflectance[i][c] * d.irradiance[i][c]))
+            .map(|i| {
+                std::array::from_fn(|c| emission[i][c] + reflectance[i][c] * d.irradiance[i][c])
+            })
             .collect(),
     };
     let problem = Problem::new(operator, &reflectance, &source, &area)?;

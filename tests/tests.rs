@@ -27,5 +27,9 @@ mod export;
 mod cli;
 // Rendering: final gather against the closed form, Gouraud against gather, every mode, files.
 mod render;
+// OBJ vertex normals and MTL highlight terms: errors with lines, exact interpolation, Phong.
+mod normals;
+// Two-pass extras: point lights, highlights, mirrors, glass, sphere surfaces.
+mod two_pass;
 // Convergence studies on analytic cases: outputs written, orders in their bands.
 mod study;

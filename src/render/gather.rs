@@ -39,6 +39,7 @@ use super::{RenderOptions, Sample, Tracer};
 use crate::form_factor::analytic::point_to_polygon;
 use crate::pipeline::Solved;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
+use crate::scene::PointLight;
 use crate::trace::Ray;
 
 /// An emitting patch, ready for sampling.
@@ -105,10 +106,12 @@ impl Emitter {
 
 /// The final-gather radiance at surface point `sp` (seen from a primary ray), with its
 /// estimated variance and the rays it cast.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn gather(
     solved: &Solved,
     trace: &Tracer,
     emitters: &[Emitter],
+    lights: &[PointLight],
     options: &RenderOptions,
     sp: &SurfacePoint,
     shading_normal: Option<DVec3>,
@@ -168,6 +171,22 @@ pub(crate) fn gather(
             let k = em.emission[c] * f;
             h_direct[c] += k * p;
             var_direct[c] += k * k * noise;
+        }
+    }
+
+    // Point lights: exact irradiance I cos / r^2 behind one shadow ray (a hard shadow).
+    for light in lights {
+        let d = light.position - x;
+        let r2 = d.length_squared();
+        let cos = n.dot(d) / r2.sqrt();
+        if cos.is_nan() || cos <= 0.0 || d.dot(geometric) <= 0.0 {
+            continue;
+        }
+        out.shadow_rays += 1;
+        if trace.visible(x, sp.patch, light.position, sp.patch) {
+            for (h, i) in h_direct.iter_mut().zip(light.intensity.0) {
+                *h += i * cos / r2;
+            }
         }
     }
 

@@ -36,6 +36,7 @@ pub mod gouraud;
 pub mod grid;
 pub mod image;
 pub mod normals;
+pub mod shade;
 pub mod sphere;
 pub mod whitted;
 
@@ -43,6 +44,7 @@ pub use camera::Camera;
 pub use gouraud::SurfacePoint;
 pub use grid::Grid;
 pub use image::{Image, PfmError};
+pub use shade::{Highlight, TracedSphere};
 pub use sphere::{sphereflake, Sphere};
 pub use whitted::{SpecularError, SpecularSphere};
 
@@ -191,6 +193,39 @@ impl Tracer {
         }
     }
 
+    /// The nearest hit among the triangles `prim` for which `accept(prim)` holds.
+    pub fn closest_hit_filtered(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        accept: impl Fn(u32) -> bool,
+    ) -> Option<Hit> {
+        match &self.grid {
+            None => self
+                .mesh
+                .bvh()
+                .closest_hit_filtered(ray, t_min, t_max, accept),
+            Some(g) => g.closest_hit_filtered(ray, t_min, t_max, accept),
+        }
+    }
+
+    /// Whether the segment from `origin` (already offset off its surface) to `target` is free
+    /// of the mesh, up to rounding-level contact at `target`.
+    pub fn visible_from(&self, origin: DVec3, target: DVec3) -> bool {
+        let d = target - origin;
+        let dist = d.length();
+        let eps = OFFSET_ULPS * f64::EPSILON * self.mesh.bvh().error_scale();
+        if dist <= 2.0 * eps {
+            return true;
+        }
+        let ray = Ray::new(origin, d / dist);
+        match &self.grid {
+            None => !self.mesh.any_hit(&ray, 0.0, dist - eps),
+            Some(g) => !g.any_hit_filtered(&ray, 0.0, dist - eps, |_| true),
+        }
+    }
+
     /// [`TraceMesh::visible`] over the chosen structure.
     pub fn visible(&self, p: DVec3, patch_p: u32, q: DVec3, patch_q: u32) -> bool {
         let Some(g) = &self.grid else {
@@ -238,6 +273,8 @@ pub struct RenderOptions {
     pub gather_rays: u32,
     pub shadow_rays: u32,
     pub seed: u64,
+    /// Highlight lobe of point lights on materials with `specular` ([`shade`]).
+    pub highlight: Highlight,
 }
 
 impl Default for RenderOptions {
@@ -249,6 +286,7 @@ impl Default for RenderOptions {
             gather_rays: 64,
             shadow_rays: 4,
             seed: 1,
+            highlight: Highlight::Blinn,
         }
     }
 }
@@ -401,7 +439,15 @@ pub struct Renderer<'a> {
     options: RenderOptions,
     /// Unit per-vertex normals (Phong mode only).
     vertex_normals: Vec<[f64; 3]>,
-    spheres: Vec<SpecularSphere>,
+    /// The material terms of each surface's material.
+    surface_optics: Vec<crate::scene::Optics>,
+    /// The primitive ids of each surface's triangles.
+    surface_prims: Vec<std::ops::Range<u32>>,
+    /// Per primitive: hidden from camera and specular rays (tessellates a sphere); empty when
+    /// nothing is hidden.
+    hidden_prims: Vec<bool>,
+    /// The scene's sphere surfaces, then the render-only spheres.
+    spheres: Vec<TracedSphere>,
     sphere_index: sphere::SphereIndex,
     max_depth: u32,
     min_weight: f64,
@@ -418,10 +464,42 @@ impl<'a> Renderer<'a> {
         options: RenderOptions,
     ) -> Result<Renderer<'a>, RenderError> {
         options.check()?;
+        let trace = Tracer::new(&solved.mesh, options.accel);
+        let surface_prims: Vec<std::ops::Range<u32>> = solved
+            .mesh
+            .surface_patches
+            .iter()
+            .map(|r| {
+                if r.is_empty() {
+                    0..0
+                } else {
+                    trace.patch_prims(r.start).start..trace.patch_prims(r.end - 1).end
+                }
+            })
+            .collect();
+        let mut spheres = Vec::new();
+        let mut hidden_prims = Vec::new();
+        for (i, surface) in scene.surfaces.iter().enumerate() {
+            let Some(sphere) = surface.sphere else {
+                continue;
+            };
+            if hidden_prims.is_empty() {
+                hidden_prims = vec![false; trace.mesh().bvh().len()];
+            }
+            for p in surface_prims[i].clone() {
+                hidden_prims[p as usize] = true;
+            }
+            spheres.push(TracedSphere {
+                sphere,
+                optics: scene.material_of(i).optics,
+                surface: Some(i as u32),
+            });
+        }
+        let geometry: Vec<Sphere> = spheres.iter().map(|s| s.sphere).collect();
         Ok(Renderer {
             scene,
             solved,
-            trace: Tracer::new(&solved.mesh, options.accel),
+            trace,
             emitters: Emitter::all(solved),
             options,
             vertex_normals: if options.mode == RenderMode::Phong {
@@ -429,8 +507,13 @@ impl<'a> Renderer<'a> {
             } else {
                 Vec::new()
             },
-            spheres: Vec::new(),
-            sphere_index: sphere::SphereIndex::default(),
+            surface_optics: (0..scene.surfaces.len())
+                .map(|i| scene.material_of(i).optics)
+                .collect(),
+            surface_prims,
+            hidden_prims,
+            sphere_index: sphere::SphereIndex::build(&geometry, options.accel),
+            spheres,
             max_depth: whitted::MAX_DEPTH,
             min_weight: whitted::MIN_WEIGHT,
         })
@@ -450,9 +533,11 @@ impl<'a> Renderer<'a> {
         for (i, s) in spheres.iter().enumerate() {
             s.check(i)?;
         }
-        let geometry: Vec<Sphere> = spheres.iter().map(|s| s.sphere).collect();
+        self.spheres.retain(|s| s.surface.is_some());
+        self.spheres
+            .extend(spheres.iter().map(SpecularSphere::traced));
+        let geometry: Vec<Sphere> = self.spheres.iter().map(|s| s.sphere).collect();
         self.sphere_index = sphere::SphereIndex::build(&geometry, self.options.accel);
-        self.spheres = spheres;
         self.max_depth = max_depth;
         self.min_weight = min_weight;
         Ok(self)
@@ -466,119 +551,6 @@ impl<'a> Renderer<'a> {
     /// The radiance arriving along `ray` (from its first hit; 0 when it leaves the scene).
     pub fn radiance(&self, ray: &Ray, rng: &mut Pcg32) -> Sample {
         self.trace_tree(ray, rng, None, 0, 1.0)
-    }
-
-    /// The radiance along `ray` at ray-tree `depth` with branch `weight`; `from` is the
-    /// sphere the ray leaves and whether it travels inside it.
-    fn trace_tree(
-        &self,
-        ray: &Ray,
-        rng: &mut Pcg32,
-        from: Option<(usize, bool)>,
-        depth: u32,
-        weight: f64,
-    ) -> Sample {
-        let hit = self.trace.closest_hit(ray, 0.0, f64::INFINITY);
-        let t_mesh = hit.map_or(f64::INFINITY, |h| h.t);
-        let nearest = self.sphere_index.closest(ray, t_mesh, |k, limit| {
-            let s = &self.spheres[k];
-            match from {
-                // Leaving a convex sphere from outside: it cannot be hit again.
-                Some((j, false)) if j == k => None,
-                // Inside it: the far root is the exit (the near one is where the ray starts).
-                Some((j, true)) if j == k => s
-                    .sphere
-                    .roots(ray)
-                    .map(|r| r.1)
-                    .filter(|&t| t > 0.0 && t < limit),
-                _ => s.sphere.intersect(ray, 0.0, limit),
-            }
-        });
-        if let Some((k, t)) = nearest {
-            return self.specular(ray, k, t, rng, depth, weight);
-        }
-        let Some(hit) = hit else {
-            return Sample::default();
-        };
-        let sp = SurfacePoint::of_hit(self.solved, &self.trace, &hit);
-        match self.options.mode {
-            RenderMode::Patches => Sample {
-                radiance: gouraud::flat_radiance(self.solved, &sp),
-                ..Sample::default()
-            },
-            RenderMode::Gouraud => Sample {
-                radiance: gouraud::gouraud_radiance(self.solved, &sp),
-                ..Sample::default()
-            },
-            RenderMode::Gather | RenderMode::Phong => {
-                let shading = (self.options.mode == RenderMode::Phong)
-                    .then(|| DVec3::from_array(sp.interpolate(&self.vertex_normals)))
-                    .and_then(|n| n.try_normalize());
-                gather::gather(
-                    self.solved,
-                    &self.trace,
-                    &self.emitters,
-                    &self.options,
-                    &sp,
-                    shading,
-                    rng,
-                )
-            }
-        }
-    }
-
-    /// The ray tree's branches at a hit on sphere `k` at `t`.
-    fn specular(
-        &self,
-        ray: &Ray,
-        k: usize,
-        t: f64,
-        rng: &mut Pcg32,
-        depth: u32,
-        weight: f64,
-    ) -> Sample {
-        let mut out = Sample::default();
-        if depth >= self.max_depth {
-            return out;
-        }
-        let s = &self.spheres[k];
-        let p = ray.at(t);
-        let n_out = s.sphere.normal(p);
-        let entering = ray.dir.dot(n_out) < 0.0;
-        let n = if entering { n_out } else { -n_out };
-        let eta = if entering { 1.0 / s.ior } else { s.ior };
-        let reflected = whitted::reflect(ray.dir, n);
-        // (coefficient, direction, travels inside sphere k afterwards)
-        let mut branches = Vec::with_capacity(2);
-        match whitted::refract(ray.dir, n, eta) {
-            Some(dir) => {
-                branches.push((s.mirror, reflected, !entering));
-                branches.push((s.transmission, dir, entering));
-            }
-            // Total internal reflection: the transmitted share is reflected as well.
-            None => branches.push((s.mirror + s.transmission, reflected, !entering)),
-        }
-        let scale = s.sphere.center.abs().max_element() + s.sphere.radius;
-        for (coef, dir, inside) in branches {
-            if coef <= 0.0 || weight * coef < self.min_weight {
-                continue;
-            }
-            let origin = crate::trace::offset_ray_origin(p, n_out, dir, scale);
-            let sub = self.trace_tree(
-                &Ray::new(origin, dir),
-                rng,
-                Some((k, inside)),
-                depth + 1,
-                weight * coef,
-            );
-            for c in 0..3 {
-                out.radiance[c] += coef * sub.radiance[c];
-                out.variance[c] += coef * coef * sub.variance[c];
-            }
-            out.shadow_rays += sub.shadow_rays;
-            out.gather_rays += sub.gather_rays;
-        }
-        out
     }
 
     /// One pixel: the mean of `spp` samples, its standard error, and the rays cast.

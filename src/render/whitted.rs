@@ -58,6 +58,20 @@ pub enum SpecularError {
 }
 
 impl SpecularSphere {
+    /// The sphere as the renderer traces it: no diffuse part, grey coefficients.
+    pub fn traced(&self) -> super::TracedSphere {
+        super::TracedSphere {
+            sphere: self.sphere,
+            optics: crate::scene::Optics {
+                mirror: crate::color::Rgb::splat(self.mirror),
+                transmission: crate::color::Rgb::splat(self.transmission),
+                ior: self.ior,
+                ..crate::scene::Optics::default()
+            },
+            surface: None,
+        }
+    }
+
     /// Checks the sphere as the `index`-th of a list.
     ///
     /// # Errors
