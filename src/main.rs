@@ -35,7 +35,8 @@ enum Command {
     Viewfactors(ViewfactorArgs),
     /// Print benchmark tables: ray throughput, form-factor rows per second, solver speed against error.
     Bench(BenchArgs),
-    /// Solve a scene and render it to NAME.png and NAME.pfm (takes every option of solve too).
+    /// Solve a scene and render it to NAME.png, NAME.pfm and NAME.exr (takes every option of
+    /// solve too).
     Render(RenderArgs),
     /// Convergence study on analytic cases: error against patch count and time per method and
     /// solver, with fitted orders (see radiosity::study).
@@ -522,7 +523,8 @@ fn scene_spheres(scene: &Scene) -> Result<Vec<render::SpecularSphere>> {
     }
 }
 
-/// Renders `solved` into `out/stem.png` and `out/stem.pfm`; returns the stats line.
+/// Renders `solved` into `out/stem.png`, `out/stem.pfm` and `out/stem.exr`; returns the stats
+/// line.
 #[allow(clippy::too_many_arguments)]
 fn run_render(
     out: &Path,
@@ -555,8 +557,14 @@ fn run_render(
         .image
         .write_pfm(&pfm)
         .with_context(|| format!("writing {}", pfm.display()))?;
+    let exr = out.join(format!("{stem}.exr"));
+    rendered
+        .image
+        .write_exr(&exr)
+        .with_context(|| format!("writing {}", exr.display()))?;
     written.push(png);
     written.push(pfm);
+    written.push(exr);
     let mut scale = String::new();
     if image.false_color {
         let path = out.join(format!("{stem}.false_color.png"));

@@ -344,6 +344,28 @@ fn cli_render_writes_images_and_rejects_bad_options() {
     let pfm = Image::from_pfm(&std::fs::read(out.join("cornell_box.pfm")).unwrap()).unwrap();
     assert_eq!((pfm.width(), pfm.height()), (24, 16));
     assert!(out.join("cornell_box.png").exists());
+    // The OpenEXR file holds the same f32 radiance as the PFM.
+    let exr = exr::prelude::read_first_rgba_layer_from_file(
+        out.join("cornell_box.exr"),
+        |size, _| {
+            (
+                size.width(),
+                vec![[0.0f32; 3]; size.width() * size.height()],
+            )
+        },
+        |(w, buf): &mut (usize, Vec<[f32; 3]>),
+         exr::prelude::Vec2(x, y),
+         (r, g, b, _a): (f32, f32, f32, f32)| {
+            buf[y * *w + x] = [r, g, b];
+        },
+    )
+    .expect("the EXR reads back");
+    let (w, exr_pixels) = &exr.layer_data.channel_data.pixels;
+    assert_eq!((*w, exr_pixels.len()), (24, 24 * 16));
+    for (k, p) in exr_pixels.iter().enumerate() {
+        let want = pfm.pixels()[k].map(|v| v as f32);
+        assert_eq!(*p, want, "pixel {k}");
+    }
 
     let scene = common::write(
         dir.path(),

@@ -7,8 +7,11 @@
 //! - PFM (Portable Float Map, as read by HDR tools): `"PF\n"`, `"W H\n"`, `"-1.0\n"` (negative
 //!   scale: little-endian), then f32 RGB triples, rows from the bottom of the image to the top.
 //!   Values are the radiance itself, rounded to f32 (relative error 6e-8).
+//! - OpenEXR (the `exr` crate: pure Rust, no unsafe code): one layer of f32 R, G, B channels,
+//!   lossless (the crate's fast lossless compression), rows top to bottom as EXR stores them;
+//!   the same f32 values as the PFM.
 //!
-//! Both are written atomically ([`crate::export::write_atomic`]).
+//! All are written atomically ([`crate::export::write_atomic`]).
 
 use std::path::Path;
 
@@ -144,6 +147,35 @@ impl Image {
         write_atomic(path, |w| w.write_all(&bytes))
     }
 
+    /// The OpenEXR encoding: one layer of f32 RGB, lossless.
+    ///
+    /// # Errors
+    /// The encoder's error, as an I/O error.
+    pub fn exr_bytes(&self) -> std::io::Result<Vec<u8>> {
+        use exr::prelude::{Image as ExrImage, SpecificChannels, Vec2, WritableImage};
+        let width = self.width as usize;
+        let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
+            let p = self.pixels[y * width + x];
+            (p[0] as f32, p[1] as f32, p[2] as f32)
+        });
+        let image = ExrImage::from_channels((width, self.height as usize), channels);
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        image
+            .write()
+            .to_buffered(&mut bytes)
+            .map_err(std::io::Error::other)?;
+        Ok(bytes.into_inner())
+    }
+
+    /// Writes the OpenEXR encoding.
+    ///
+    /// # Errors
+    /// The encoder's or the I/O error.
+    pub fn write_exr(&self, path: &Path) -> std::io::Result<()> {
+        let bytes = self.exr_bytes()?;
+        write_atomic(path, |w| w.write_all(&bytes))
+    }
+
     /// Parses a colour PFM (either byte order), the inverse of [`Image::pfm_bytes`].
     ///
     /// # Errors
@@ -245,6 +277,36 @@ pub fn write_png_bytes(path: &Path, width: u32, height: u32, rgb: &[u8]) -> std:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exr_round_trips_the_f32_values() {
+        use exr::prelude::{read_first_rgba_layer_from_file, Vec2};
+        let pixels: Vec<[f64; 3]> = (0..12)
+            .map(|i| {
+                [
+                    f64::from(i) * 1.1,
+                    1e-7 * f64::from(i),
+                    1e5 / f64::from(i + 1),
+                ]
+            })
+            .collect();
+        let img = Image::from_pixels(4, 3, pixels.clone()).expect("12 pixels");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.exr");
+        img.write_exr(&path).unwrap();
+        let read = read_first_rgba_layer_from_file(
+            &path,
+            |size, _| vec![[0.0f32; 3]; size.width() * size.height()],
+            |buf: &mut Vec<[f32; 3]>, Vec2(x, y), (r, g, b, _a): (f32, f32, f32, f32)| {
+                buf[y * 4 + x] = [r, g, b];
+            },
+        )
+        .expect("reads back");
+        let got = &read.layer_data.channel_data.pixels;
+        for (k, (a, b)) in pixels.iter().zip(got).enumerate() {
+            assert_eq!(a.map(|v| v as f32), *b, "pixel {k}");
+        }
+    }
 
     #[test]
     fn pfm_round_trips_with_bottom_row_first() {
