@@ -58,7 +58,11 @@ pub fn vertex_normals(scene: &Scene, mesh: &Mesh) -> Vec<[f64; 3]> {
     // Each patch's shading normal at each of its corners, where its face has normals.
     let mut corner_normals: Vec<Option<[DVec3; 4]>> = vec![None; mesh.patches.len()];
     for range in &mesh.surface_patches {
-        let Some(first) = mesh.patches.get(range.start as usize) else {
+        let Some(first) = mesh
+            .patches
+            .get(range.start as usize)
+            .filter(|_| !range.is_empty())
+        else {
             continue;
         };
         let Some(surface) = scene.surfaces.get(first.surface.0 as usize) else {
