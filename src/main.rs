@@ -41,6 +41,19 @@ enum Command {
     /// Convergence study on analytic cases: error against patch count and time per method and
     /// solver, with fitted orders (see radiosity::study).
     Study(StudyArgs),
+    /// Write Haines' sphereflake benchmark scene (SPD "balls": 7381 spheres at level 4, three
+    /// point lights) as a JSON scene file.
+    Sphereflake(SphereflakeArgs),
+}
+
+#[derive(Args, Debug)]
+struct SphereflakeArgs {
+    /// Recursion level: (9^(level+1) - 1) / 8 spheres.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=6))]
+    level: u32,
+    /// Write the scene here (default: standard output).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -256,15 +269,15 @@ fn parse_sphere(s: &str) -> std::result::Result<render::SpecularSphere, String> 
             v.len()
         ));
     }
-    let sphere = render::SpecularSphere {
-        sphere: render::Sphere {
+    let sphere = render::SpecularSphere::new(
+        render::Sphere {
             center: glam::DVec3::new(v[0], v[1], v[2]),
             radius: v[3],
         },
-        mirror: v[4],
-        transmission: v[5],
-        ior: v.get(6).copied().unwrap_or(1.5),
-    };
+        v[4],
+        v[5],
+        v.get(6).copied().unwrap_or(1.5),
+    );
     sphere.check(0).map_err(|e| e.to_string())?;
     Ok(sphere)
 }
@@ -289,12 +302,7 @@ fn parse_sphereflake(s: &str) -> std::result::Result<Flake, String> {
         .into_iter()
         .enumerate()
         .map(|(i, sphere)| {
-            let s = render::SpecularSphere {
-                sphere,
-                mirror: v[5],
-                transmission: 0.0,
-                ior: 1.5,
-            };
+            let s = render::SpecularSphere::new(sphere, v[5], 0.0, 1.5);
             s.check(i).map(|()| s).map_err(|e| e.to_string())
         })
         .collect::<std::result::Result<_, _>>()
@@ -375,6 +383,7 @@ fn main() -> ExitCode {
         Some(Command::Viewfactors(args)) => run_viewfactors(&args),
         Some(Command::Bench(args)) => radiosity::bench::run(args.quick),
         Some(Command::Study(args)) => run_study(&args),
+        Some(Command::Sphereflake(args)) => run_sphereflake(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -612,6 +621,26 @@ fn run_render(
         }
     }
     Ok(line)
+}
+
+fn run_sphereflake(args: &SphereflakeArgs) -> Result<()> {
+    let scene = render::sphereflake_scene(args.level);
+    let text = serde_json::to_string_pretty(&scene).context("serialising the scene")? + "\n";
+    match &args.out {
+        Some(p) => {
+            export::write_atomic(p, |w| w.write_all(text.as_bytes()))
+                .with_context(|| format!("writing {}", p.display()))?;
+            println!(
+                "wrote {} (sphereflake level {}: {} spheres, 3 point lights)",
+                p.display(),
+                args.level,
+                (9u64.pow(args.level + 1) - 1) / 8
+            );
+        }
+        None => std::io::Write::write_all(&mut std::io::stdout(), text.as_bytes())
+            .context("writing to standard output")?,
+    }
+    Ok(())
 }
 
 fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {

@@ -421,15 +421,15 @@ fn cornell_with(spheres: Vec<SpecularSphere>) -> Renderer<'static> {
 }
 
 fn ball(center: [f64; 3], radius: f64, mirror: f64, transmission: f64) -> SpecularSphere {
-    SpecularSphere {
-        sphere: Sphere {
+    SpecularSphere::new(
+        Sphere {
             center: DVec3::from_array(center),
             radius,
         },
         mirror,
         transmission,
-        ior: 1.5,
-    }
+        1.5,
+    )
 }
 
 fn close(a: [f64; 3], b: [f64; 3], rel: f64) -> bool {

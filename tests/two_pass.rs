@@ -522,3 +522,112 @@ fn glass_sphere_surface_refracts_by_snells_law() {
         near.radiance
     );
 }
+
+/// The sphereflake generator writes a loadable scene (Haines' SPD `balls`: 7381 spheres at
+/// level 4, three point lights, a camera), and its render-only spheres cast hard shadows of
+/// the point lights in the gather: at the floor point whose segment to light 0 passes through
+/// the base sphere's centre, the gathered radiance drops by exactly that light's
+/// `rho/pi I cos / r^2` (nothing else changes: the sphere is not in the radiosity pass).
+#[test]
+fn sphereflake_scene_loads_renders_and_shadows_its_floor() {
+    let dir = common::tempdir();
+    let path = dir.path().join("flake.json");
+    let o = common::run_cli(&[
+        "sphereflake",
+        "--level",
+        "0",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scene = common::load(&path);
+    assert_eq!((scene.lights.len(), scene.camera.is_some()), (3, true));
+    let spheres = radiosity::render::extras::load_spheres(&path).expect("valid spheres");
+    assert_eq!(spheres.len(), 1);
+    let level4 = radiosity::render::sphereflake_scene(4);
+    assert_eq!(level4["spheres"].as_array().map(Vec::len), Some(7381));
+
+    let solved = common::solve(&scene, &SolveOptions::default());
+    let light = DVec3::new(4.0, 2.0, -3.0);
+    assert_eq!(scene.lights[0].position, light);
+    let p = light + 1.25 * (DVec3::ZERO - light);
+    assert!((p.y + 0.5).abs() < 1e-12, "{p}");
+    let ray = Ray::new(p + DVec3::Y, -DVec3::Y);
+    let options = RenderOptions {
+        gather_rays: 8,
+        ..RenderOptions::default()
+    };
+    let plain = Renderer::new(&scene, &solved, options)
+        .unwrap()
+        .radiance(&ray, &mut Pcg32::new(1, 0));
+    let shadowed = Renderer::new(&scene, &solved, options)
+        .unwrap()
+        .with_spheres(spheres, 8, 1e-3)
+        .unwrap()
+        .radiance(&ray, &mut Pcg32::new(1, 0));
+    let d = light - p;
+    let r2 = d.length_squared();
+    let want = 0.6 / PI * 4.0 * (d.y / r2.sqrt()) / r2;
+    let drop = plain.radiance[0] - shadowed.radiance[0];
+    assert!(
+        (drop / want - 1.0).abs() < 1e-9,
+        "drop {drop} vs {want} ({:?} -> {:?})",
+        plain.radiance,
+        shadowed.radiance
+    );
+    let out = dir.path().join("out");
+    let o = common::run_cli(&[
+        "render",
+        path.to_str().unwrap(),
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--gather-rays",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("sphereflake_0.exr").exists());
+}
+
+/// Shooting with a point light: the first shot enters as the source term, so progressive
+/// shooting and Gauss-Seidel reach the same solution on the same reciprocal (analytic) factors
+/// and both balance the lights' power. (On Monte Carlo factors the two differ by the factors'
+/// noise: shooting spreads a large patch's power over the few of its rays that reach a small
+/// patch, gathering uses the small patch's own rays.)
+#[test]
+fn shooting_and_gauss_seidel_agree_with_point_lights() {
+    let cube = common::closed_cube_json([0.6, 0.5, 0.4], [0.0; 3], 0.25);
+    let text = cube.replacen(
+        "\"meshing\"",
+        r#""lights": [{"position": [0.7, 0.2, 0.4], "intensity": 2}], "meshing""#,
+        1,
+    );
+    let dir = common::tempdir();
+    let scene = common::load(&common::write(dir.path(), "cube.json", &text));
+    let mut options = SolveOptions::default();
+    options.form_factor.kind = FormFactorKind::Analytic;
+    options.solver_options.tolerance = 1e-10;
+    let gs = common::solve(&scene, &options);
+    options.solver = radiosity::solvers::SolverKind::Shooting;
+    let shot = common::solve(&scene, &options);
+    let mut worst: f64 = 0.0;
+    for (a, b) in gs.radiosity.iter().zip(&shot.radiosity) {
+        for c in 0..3 {
+            worst = worst.max((a[c] - b[c]).abs() / a[c]);
+        }
+    }
+    assert!(worst < 1e-7, "worst relative difference {worst:e}");
+    for s in [&gs, &shot] {
+        assert!((s.energy.point_lights[0] / (8.0 * PI) - 1.0).abs() < 1e-12);
+        assert!(
+            s.energy.relative_imbalance() < 1e-7,
+            "{}: {:?}",
+            s.solver_name,
+            s.energy
+        );
+    }
+}

@@ -1,8 +1,9 @@
 //! Render-only additions a JSON scene file may carry: the top-level `spheres` list of specular
 //! spheres ([`super::whitted`]). The scene loader accepts the key; this module reads and
 //! validates it (each entry `{"center": [x, y, z], "radius": r, "mirror": k_r,
-//! "transmission": k_t, "ior": n}`; `mirror`, `transmission` default to 0, `ior` to 1.5;
-//! unknown keys are errors).
+//! "transmission": k_t, "ior": n, "specular": k_s, "shininess": n_s}`; `mirror`,
+//! `transmission` and `specular` default to 0, `ior` to 1.5, `shininess` to 32; unknown keys
+//! are errors).
 
 use std::path::{Path, PathBuf};
 
@@ -48,6 +49,14 @@ struct SphereFile {
     transmission: f64,
     #[serde(default = "default_ior")]
     ior: f64,
+    #[serde(default)]
+    specular: f64,
+    #[serde(default = "default_shininess")]
+    shininess: f64,
+}
+
+fn default_shininess() -> f64 {
+    crate::scene::Optics::default().shininess
 }
 
 fn default_ior() -> f64 {
@@ -77,6 +86,8 @@ pub fn parse_spheres(text: &str, path: &Path) -> Result<Vec<SpecularSphere>, Ext
                 mirror: s.mirror,
                 transmission: s.transmission,
                 ior: s.ior,
+                specular: s.specular,
+                shininess: s.shininess,
             };
             sphere.check(i).map_err(|error| ExtrasError::Sphere {
                 path: path.to_path_buf(),

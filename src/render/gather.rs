@@ -8,6 +8,8 @@
 //!   `shadow_rays` shadow rays to uniform points of `e`. Exact when `e` is wholly visible or
 //!   wholly hidden; in penumbra, the binomial noise of `V_e` plus the variation of the kernel
 //!   over `e` (first order in the emitter patch size over the distance).
+//! - plus `sum_l I_l cos(theta_l) / r_l^2 V_l` of the point lights, one shadow ray each
+//!   (exact: a point light casts hard shadows);
 //! - `H_indirect = (1/N) sum_k (B(y_k) - E(y_k))` over `N = gather_rays` cosine-weighted rays
 //!   (pdf `cos / pi`, so each ray's irradiance estimate is `pi L = B`), `B(y)` the Gouraud
 //!   interpolated radiosity where ray `k` lands, minus that patch's emission (counted in the
@@ -112,6 +114,7 @@ pub(crate) fn gather(
     trace: &Tracer,
     emitters: &[Emitter],
     lights: &[PointLight],
+    sees_light: &dyn Fn(DVec3) -> bool,
     options: &RenderOptions,
     sp: &SurfacePoint,
     shading_normal: Option<DVec3>,
@@ -174,7 +177,8 @@ pub(crate) fn gather(
         }
     }
 
-    // Point lights: exact irradiance I cos / r^2 behind one shadow ray (a hard shadow).
+    // Point lights: exact irradiance I cos / r^2 behind one shadow ray (a hard shadow; the
+    // caller's `sees_light` decides what occludes).
     for light in lights {
         let d = light.position - x;
         let r2 = d.length_squared();
@@ -183,7 +187,7 @@ pub(crate) fn gather(
             continue;
         }
         out.shadow_rays += 1;
-        if trace.visible(x, sp.patch, light.position, sp.patch) {
+        if sees_light(light.position) {
             for (h, i) in h_direct.iter_mut().zip(light.intensity.0) {
                 *h += i * cos / r2;
             }

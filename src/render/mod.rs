@@ -45,7 +45,7 @@ pub use gouraud::SurfacePoint;
 pub use grid::Grid;
 pub use image::{Image, PfmError};
 pub use shade::{Highlight, TracedSphere};
-pub use sphere::{sphereflake, Sphere};
+pub use sphere::{sphereflake, sphereflake_scene, Sphere};
 pub use whitted::{SpecularError, SpecularSphere};
 
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -448,6 +448,8 @@ pub struct Renderer<'a> {
     hidden_prims: Vec<bool>,
     /// The scene's sphere surfaces, then the render-only spheres.
     spheres: Vec<TracedSphere>,
+    /// How many of `spheres` are render-only.
+    render_only_spheres: usize,
     sphere_index: sphere::SphereIndex,
     max_depth: u32,
     min_weight: f64,
@@ -514,6 +516,7 @@ impl<'a> Renderer<'a> {
             hidden_prims,
             sphere_index: sphere::SphereIndex::build(&geometry, options.accel),
             spheres,
+            render_only_spheres: 0,
             max_depth: whitted::MAX_DEPTH,
             min_weight: whitted::MIN_WEIGHT,
         })
@@ -536,6 +539,7 @@ impl<'a> Renderer<'a> {
         self.spheres.retain(|s| s.surface.is_some());
         self.spheres
             .extend(spheres.iter().map(SpecularSphere::traced));
+        self.render_only_spheres = spheres.len();
         let geometry: Vec<Sphere> = self.spheres.iter().map(|s| s.sphere).collect();
         self.sphere_index = sphere::SphereIndex::build(&geometry, self.options.accel);
         self.max_depth = max_depth;

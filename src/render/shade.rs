@@ -30,8 +30,11 @@
 //! tessellation is hidden from camera and specular rays) and shaded from the solution of the
 //! tessellation at the radial projection of the hit (the patch and barycentric weights there),
 //! with the analytic normal. Render-only spheres (the `spheres` key, `--sphere`, the
-//! sphereflake) are purely specular. The radiosity pass, the gather's rays and every shadow ray
-//! see the mesh alone (tessellated spheres included): render-only spheres cast no shadows.
+//! sphereflake) have no diffuse part. The radiosity pass and the gather's emitter shadow rays
+//! and hemisphere rays see the mesh alone (tessellated spheres included); the shadow feelers
+//! toward point lights (highlights and the gather's point-light term) test the render-only
+//! spheres too, so these cast hard shadows of point lights in gather and phong renders, but
+//! not in the solution (patches and Gouraud modes, indirect light).
 
 use std::f64::consts::PI;
 
@@ -313,6 +316,7 @@ impl Renderer<'_> {
                     &self.trace,
                     &self.emitters,
                     &self.scene.lights,
+                    &|light| self.sees(sh, light),
                     &self.options,
                     sp,
                     normal,
@@ -320,6 +324,44 @@ impl Renderer<'_> {
                 )
             }
         }
+    }
+
+    /// Whether the hit point of `sh` sees `target` (a point light): a shadow feeler against
+    /// the mesh (its own patch excluded) and the render-only spheres (its own sphere
+    /// excluded; sphere surfaces shadow through their tessellation, as in the radiosity pass).
+    fn sees(&self, sh: &Shading, target: DVec3) -> bool {
+        let mesh_clear = match &sh.diffuse {
+            Some(sp) => self.trace.visible(sh.point, sp.patch, target, sp.patch),
+            None => {
+                let dir = (target - sh.point).normalize_or_zero();
+                self.trace.visible_from(
+                    offset_ray_origin(sh.point, sh.geometric, dir, sh.scale),
+                    target,
+                )
+            }
+        };
+        if !mesh_clear || self.render_only_spheres == 0 {
+            return mesh_clear;
+        }
+        let d = target - sh.point;
+        let dist = d.length();
+        if dist == 0.0 {
+            return true;
+        }
+        let dir = d / dist;
+        let ray = Ray::new(
+            offset_ray_origin(sh.point, sh.geometric, dir, sh.scale),
+            dir,
+        );
+        self.sphere_index
+            .closest(&ray, dist, |k, limit| {
+                let s = &self.spheres[k];
+                if s.surface.is_some() || sh.sphere == Some(k) {
+                    return None;
+                }
+                s.sphere.intersect(&ray, 0.0, limit)
+            })
+            .is_none()
     }
 
     /// `L_s`: every point light's highlight with its shadow feeler, and the feelers cast.
@@ -346,16 +388,7 @@ impl Renderer<'_> {
                 continue;
             }
             rays += 1;
-            let seen = match &sh.diffuse {
-                Some(sp) => self
-                    .trace
-                    .visible(sh.point, sp.patch, light.position, sp.patch),
-                None => self.trace.visible_from(
-                    offset_ray_origin(sh.point, sh.geometric, l, sh.scale),
-                    light.position,
-                ),
-            };
-            if !seen {
+            if !self.sees(sh, light.position) {
                 continue;
             }
             for ((o, ks), i) in out

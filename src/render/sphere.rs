@@ -41,6 +41,55 @@ fn grow(center: DVec3, radius: f64, axis: DVec3, level: u32, out: &mut Vec<Spher
     }
 }
 
+/// Haines' (1987) SPD `balls` scene as a JSON scene file (format version 1), in our axes (+y
+/// up): the sphereflake of `level` on a base sphere of radius 0.5 at the origin, standing on a
+/// 12 x 12 diffuse floor (reflectance 0.6) at y = -0.5, under the SPD's three point lights
+/// (intensity 4 W/sr each), seen from the SPD's eye (2.1, 1.7, -1.3) with a 45 degree field of
+/// view. The flake's spheres are render-only (`spheres`: mirror 0.5, specular 0.5, shininess 3,
+/// the SPD's `f .. 0.5 0.5 3.0827` surface); the floor is the radiosity pass, lit by the lights'
+/// first shot.
+pub fn sphereflake_scene(level: u32) -> serde_json::Value {
+    let flake = sphereflake(DVec3::ZERO, 0.5, DVec3::Y, level);
+    let spheres: Vec<serde_json::Value> = flake
+        .iter()
+        .map(|s| {
+            serde_json::json!({
+                "center": s.center.to_array(),
+                "radius": s.radius,
+                "mirror": 0.5,
+                "specular": 0.5,
+                "shininess": 3.0827,
+            })
+        })
+        .collect();
+    let y = -0.5;
+    serde_json::json!({
+        "version": 1,
+        "name": format!("sphereflake_{level}"),
+        "materials": {"floor": {"reflectance": [0.6, 0.6, 0.6]}},
+        "surfaces": [{
+            "name": "floor",
+            "material": "floor",
+            "polygon": [[-6.0, y, -6.0], [-6.0, y, 6.0], [6.0, y, 6.0], [6.0, y, -6.0]],
+        }],
+        "meshing": {"max_edge": 0.25},
+        "lights": [
+            {"position": [4.0, 2.0, -3.0], "intensity": 4.0},
+            {"position": [1.0, 4.0, 4.0], "intensity": 4.0},
+            {"position": [-3.0, 5.0, -1.0], "intensity": 4.0},
+        ],
+        "camera": {
+            "position": [2.1, 1.7, -1.3],
+            "look_at": [0.0, 0.0, 0.0],
+            "up": [0.0, 1.0, 0.0],
+            "fov_deg": 45.0,
+            "width": 512,
+            "height": 512,
+        },
+        "spheres": spheres,
+    })
+}
+
 /// A bounding volume hierarchy over spheres (median splits on the longest axis of the centres,
 /// up to [`LEAF_SIZE`] spheres per leaf): closest-hit queries in `O(log n)` for sphereflakes.
 #[derive(Clone, Debug, Default)]

@@ -40,6 +40,24 @@ pub struct SpecularSphere {
     /// `k_t`.
     pub transmission: f64,
     pub ior: f64,
+    /// Highlight coefficient `k_s` of point lights, in [0, 1].
+    pub specular: f64,
+    /// Highlight exponent `n_s`, in [0, `scene::MAX_SHININESS`].
+    pub shininess: f64,
+}
+
+impl SpecularSphere {
+    /// A sphere with mirror `k_r`, transmission `k_t` and index `ior`, without highlights.
+    pub fn new(sphere: Sphere, mirror: f64, transmission: f64, ior: f64) -> SpecularSphere {
+        SpecularSphere {
+            sphere,
+            mirror,
+            transmission,
+            ior,
+            specular: 0.0,
+            shininess: crate::scene::Optics::default().shininess,
+        }
+    }
 }
 
 /// Why a specular sphere is invalid.
@@ -55,6 +73,12 @@ pub enum SpecularError {
     },
     #[error("sphere {index}: ior {ior} must be finite and >= 1")]
     Ior { index: usize, ior: f64 },
+    #[error("sphere {index}: specular {specular} must be in [0, 1] and shininess {shininess} in [0, {max}]", max = crate::scene::MAX_SHININESS)]
+    Highlight {
+        index: usize,
+        specular: f64,
+        shininess: f64,
+    },
 }
 
 impl SpecularSphere {
@@ -66,7 +90,8 @@ impl SpecularSphere {
                 mirror: crate::color::Rgb::splat(self.mirror),
                 transmission: crate::color::Rgb::splat(self.transmission),
                 ior: self.ior,
-                ..crate::scene::Optics::default()
+                specular: crate::color::Rgb::splat(self.specular),
+                shininess: self.shininess,
             },
             surface: None,
         }
@@ -96,6 +121,15 @@ impl SpecularSphere {
             return Err(SpecularError::Ior {
                 index,
                 ior: self.ior,
+            });
+        }
+        if !((0.0..=1.0).contains(&self.specular)
+            && (0.0..=crate::scene::MAX_SHININESS).contains(&self.shininess))
+        {
+            return Err(SpecularError::Highlight {
+                index,
+                specular: self.specular,
+                shininess: self.shininess,
             });
         }
         Ok(())
@@ -152,14 +186,16 @@ mod tests {
 
     #[test]
     fn coefficients_are_checked() {
-        let s = |mirror, transmission, ior| SpecularSphere {
-            sphere: Sphere {
-                center: DVec3::ZERO,
-                radius: 1.0,
-            },
-            mirror,
-            transmission,
-            ior,
+        let s = |mirror, transmission, ior| {
+            SpecularSphere::new(
+                Sphere {
+                    center: DVec3::ZERO,
+                    radius: 1.0,
+                },
+                mirror,
+                transmission,
+                ior,
+            )
         };
         assert_eq!(s(0.5, 0.5, 1.5).check(0), Ok(()));
         assert!(matches!(
