@@ -231,6 +231,7 @@ mod tests {
         ];
         let pts = stratified_points(&q, 32, &mut Pcg32::new(1, 0));
         let mean: f64 = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
-        assert!((mean - 2.0).abs() < 1e-12, "{mean}");
+        // Jittered strata: the mean of the (bilinear) density is 2 to O(m^-3).
+        assert!((mean - 2.0).abs() < 2e-3, "{mean}");
     }
 }

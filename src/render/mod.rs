@@ -18,10 +18,18 @@
 //! | `shadow_rays` | `gather`: shadow rays per emitter patch and sample | 4 | penumbra noise |
 //! | `seed` | seed of every pixel's stream | 1 | — |
 //! | `accel` | `bvh` ([`crate::trace`]) or `grid` ([`grid`], 3D-DDA) for mesh and spheres | `bvh` | time only |
+//! | `highlight` | lobe of point-light highlights: `blinn` or `phong` ([`shade`]) | `blinn` | — |
 //!
-//! Specular spheres ([`whitted`], [`sphere`]; scene key `spheres` read by [`extras`], or the
-//! CLI's `--sphere`/`--sphereflake`) are seen by the camera through a Whitted ray tree; they are
-//! not part of the radiosity pass. [`false_color`] draws luminance on a log scale with a legend.
+//! On top of any mode, the second pass of the two-pass method ([`shade`]): materials with
+//! `mirror`/`transmission` spawn a Whitted ray tree (reflection, Snell refraction, total
+//! internal reflection), materials with `specular` get Blinn or Phong highlights from the
+//! scene's point lights with shadow feelers, and the gather adds the point lights' direct light.
+//! Scene sphere surfaces are met as analytic spheres and shaded from their tessellation;
+//! render-only spheres ([`whitted`], [`sphere`]; scene key `spheres` read by [`extras`], the
+//! CLI's `--sphere`/`--sphereflake`, or the `sphereflake` scene generator) have no diffuse part.
+//! Shading normals for Phong mode come from [`normals`] (OBJ `vn` or crease-angle averages).
+//! [`false_color`] draws luminance on a log scale with a legend. Images go out as PNG, PFM and
+//! OpenEXR ([`image`]).
 //!
 //! The per-pixel standard error ([`Rendered::std_error`]) is the gather's own estimate (see
 //! [`gather`]), combined over samples as `sqrt(sum_s var_s) / spp`; it does not include the

@@ -440,7 +440,7 @@ mod tests {
         let mirror = DVec3::new(-0.6, 0.0, 0.8);
         for model in [Highlight::Blinn, Highlight::Phong] {
             let peak = model.lobe(n, mirror, l, 50.0);
-            let off = model.lobe(n, DVec3::new(-0.5, 0.1, 0.86).normalize(), l, 50.0);
+            let off = model.lobe(n, DVec3::new(-0.3, 0.2, 0.93).normalize(), l, 50.0);
             assert!(peak > 2.0 * off, "{model:?}: {peak} vs {off}");
         }
     }

@@ -1,24 +1,23 @@
-//! Specular spheres over the radiosity solution: the second pass of a two-pass method
-//! (Wallace, Cohen & Greenberg 1987) with Whitted's (1980) ray tree.
+//! Render-only spheres and the two vector laws of Whitted's (1980) ray tree: the mirror
+//! direction `d - 2 (d.n) n` ([`reflect`]) and Snell's law `eta_1 sin(theta_1) =
+//! eta_2 sin(theta_2)` with total internal reflection past the critical angle ([`refract`]).
+//! The ray tree itself, shared by these spheres and by mirror and glass materials on any
+//! surface, is [`super::shade`] (the second pass of the two-pass method of Wallace, Cohen &
+//! Greenberg 1987).
 //!
-//! At a hit on a sphere with mirror coefficient `k_r` and transmission `k_t` (`k_r + k_t <= 1`,
-//! no diffuse part): `L = k_r L(reflected) + k_t L(refracted)`, the reflected direction
-//! `d - 2 (d.n) n`, the refracted one by Snell's law `eta_1 sin(theta_1) = eta_2 sin(theta_2)`
-//! (`ior` inside, 1 outside); past the critical angle (total internal reflection) the
-//! transmitted share is reflected too. The tree stops at `max_depth` specular bounces or when a
-//! branch's weight (the product of coefficients along it) falls below `min_weight`; a stopped
-//! branch contributes 0 (a bias below `min_weight` times the radiance it would have seen).
-//! Diffuse surfaces are shaded by the render mode (patches, Gouraud or gather).
-//!
-//! Scope: the spheres are not part of the radiosity pass (they neither occlude nor reflect
-//! light there, nor in the gather's shadow and gather rays); they only change what the camera
-//! sees. Spheres are tested one by one (no acceleration structure for them).
+//! A [`SpecularSphere`] (scene key `spheres`, `--sphere`, `--sphereflake`) has no diffuse part:
+//! `L = k_r L(R) + k_t L(T) + L_s` with `k_r + k_t <= 1` and an optional highlight `L_s` of the
+//! point lights. It is not part of the radiosity pass (it neither occludes nor reflects light
+//! there, nor in the gather's emitter shadow rays and hemisphere rays); it changes what the
+//! camera sees and shadows point lights in the gather and in highlights. Spheres are found
+//! through [`super::sphere::SphereIndex`] (a BVH or a grid).
 //!
 //! | parameter | meaning | default |
 //! |---|---|---|
 //! | `mirror` (`k_r`) | share of radiance reflected | — |
 //! | `transmission` (`k_t`) | share refracted | — |
 //! | `ior` | index of refraction inside | 1.5 |
+//! | `specular` (`k_s`), `shininess` (`n_s`) | highlight of point lights | 0, 32 |
 //! | `max_depth` | specular bounces along a path | [`MAX_DEPTH`] |
 //! | `min_weight` | weight below which a branch stops | [`MIN_WEIGHT`] |
 

@@ -13,13 +13,17 @@
 //!   "name": "two_plates",
 //!   "materials": {
 //!     "white": {"reflectance": [0.75, 0.75, 0.75]},
-//!     "lamp":  {"reflectance": [0.0, 0.0, 0.0], "emission": [3.14159, 3.14159, 3.14159]}
+//!     "lamp":  {"reflectance": [0.0, 0.0, 0.0], "emission": [3.14159, 3.14159, 3.14159]},
+//!     "glass": {"reflectance": [0, 0, 0], "mirror": 0.05, "transmission": 0.9, "ior": 1.5},
+//!     "shiny": {"reflectance": [0.5, 0.1, 0.1], "specular": 0.3, "shininess": 60}
 //!   },
 //!   "surfaces": [
 //!     {"name": "floor", "material": "white", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]},
 //!     {"name": "steps", "material": "white", "faces": [[[0,0,0],[1,0,0],[1,0,1]]]},
-//!     {"name": "blocks", "obj": "blocks.obj"}
+//!     {"name": "blocks", "obj": "blocks.obj"},
+//!     {"name": "ball", "material": "glass", "sphere": {"center": [0.5, 0.5, 0.2], "radius": 0.1}}
 //!   ],
+//!   "lights": [{"position": [0.5, 0.5, 0.9], "intensity": [2, 2, 2]}],
 //!   "meshing": {"max_edge": 0.05}
 //! }
 //! ```
@@ -28,30 +32,41 @@
 //! |---|---|---|
 //! | `version` | must be 1 | 1 |
 //! | `name` | scene name | file stem |
-//! | `materials.<m>.reflectance` | diffuse rho per channel, each in [0, 1) | required |
+//! | `materials.<m>.reflectance` | diffuse rho (k_d) per channel, each in [0, 1) | required |
 //! | `materials.<m>.emission` | radiant exitance E per channel, W/m^2, >= 0 | `[0, 0, 0]` |
+//! | `materials.<m>.mirror` | mirror reflectance k_r, a number or `[r, g, b]`, in [0, 1] (second pass only) | 0 |
+//! | `materials.<m>.transmission` | transmittance k_t, a number or `[r, g, b]`, in [0, 1] (second pass only) | 0 |
+//! | `materials.<m>.ior` | index of refraction behind the front side, >= 1 | 1.5 |
+//! | `materials.<m>.specular` | highlight coefficient k_s of point lights, a number or `[r, g, b]`, in [0, 1] | 0 |
+//! | `materials.<m>.shininess` | highlight exponent n_s, in [0, 1e5] | 32 |
 //! | `surfaces[].name` | unique surface name | required |
-//! | `surfaces[].material` | a key of `materials`; required for `polygon`/`faces`, overrides the MTL for `obj` | none |
+//! | `surfaces[].material` | a key of `materials`; required for `polygon`/`faces`/`sphere`, overrides the MTL for `obj` | none |
 //! | `surfaces[].polygon` | one planar simple polygon, counter-clockwise seen from the front | — |
 //! | `surfaces[].faces` | several such polygons forming one surface | — |
 //! | `surfaces[].obj` | OBJ path relative to the JSON file; all its faces form this surface | — |
+//! | `surfaces[].sphere` | `{"center", "radius", "segments"}`: an analytic sphere for rays, tessellated (`segments` around, even, 4..=1024) for the radiosity pass | segments 32 |
+//! | `lights[]` | isotropic point lights `{"position", "intensity"}`, intensity W/sr per channel (a number or `[r, g, b]`), >= 0 | none |
 //! | `meshing.max_edge` | longest patch edge, scene units, finite and > 0 | none (caller decides) |
 //! | `camera.position` | eye point, scene units | required in `camera` |
 //! | `camera.look_at` | point the view centre passes through | required in `camera` |
 //! | `camera.up` | up direction (not parallel to the view direction) | `[0, 1, 0]` |
 //! | `camera.fov_deg` | vertical field of view, degrees, in (0, 180) | 40 |
 //! | `camera.width`, `camera.height` | image size in pixels, each in 1..=16384 | 512, 512 |
+//! | `spheres[]` | render-only spheres `{"center", "radius", "mirror", "transmission", "ior", "specular", "shininess"}` (no diffuse part) | none |
 //!
-//! | `spheres[]` | render-only specular spheres `{"center", "radius", "mirror", "transmission", "ior"}` | none |
+//! Per channel, `reflectance + mirror + transmission <= 1` is checked at load ([`Optics`]);
+//! the radiosity pass sees `reflectance` alone (mirrors and glass are diffuse and opaque
+//! there). Point lights light the radiosity pass as a first shot (`crate::light`) and make
+//! highlights in renders. Without `camera` the renderer picks a view of the whole scene (see
+//! `render::Camera::auto`). `spheres` are read and validated by `render::extras` (the
+//! radiosity pass does not see them; they shadow point lights in gather renders).
 //!
-//! Without `camera` the renderer picks a view of the whole scene (see `render::Camera::auto`).
-//! `spheres` are read and validated by `render::extras` (the radiosity pass does not see them).
-//!
-//! Each surface has exactly one of `polygon`, `faces`, `obj`. Unknown keys are errors naming
-//! the key. For `obj` without `material`, the OBJ's MTL materials are used; if its faces use
-//! several, the surface is split into one surface per material, named `"<surface>/<mtl name>"`
-//! in order of first use. OBJ rules (groups, default material, skipped zero-area faces) are in
-//! the `obj` module doc; loading an `.obj` directly makes one surface per `g`/`o` group.
+//! Each surface has exactly one of `polygon`, `faces`, `obj`, `sphere`. Unknown keys are errors
+//! naming the key. For `obj` without `material`, the OBJ's MTL materials are used; if its faces
+//! use several, the surface is split into one surface per material, named
+//! `"<surface>/<mtl name>"` in order of first use. OBJ rules (groups, default material, skipped
+//! zero-area faces, `vn` normals for Phong shading, MTL `Ks`/`Ns` as `specular`/`shininess`) are
+//! in the `obj` module doc; loading an `.obj` directly makes one surface per `g`/`o` group.
 //!
 //! Bad faces in JSON are errors; zero-area faces in OBJ files are skipped with a warning
 //! (exporters emit them routinely). The errors are the variants of [`SceneError`].
