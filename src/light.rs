@@ -121,11 +121,7 @@ pub fn direct_irradiance(
         .into_par_iter()
         .map(|i| {
             let patch = &mesh.patches[i];
-            let corners: Vec<DVec3> = patch
-                .corners()
-                .iter()
-                .map(|&c| mesh.vertices[c as usize])
-                .collect();
+            let corners = mesh.patch_polygon(i);
             let mut rng = Pcg32::new(seed ^ STREAM, i as u64);
             let (mut h, mut var, mut rays) = ([0.0; 3], [0.0; 3], 0u64);
             for light in lights {

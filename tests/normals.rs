@@ -7,7 +7,7 @@ use std::f64::consts::TAU;
 
 use glam::DVec3;
 use radiosity::color::Rgb;
-use radiosity::meshing::{mesh_surfaces, Mesh, MeshOptions, SurfaceFaces};
+use radiosity::meshing::Mesh;
 use radiosity::pipeline::{SolveOptions, Solved};
 use radiosity::render::normals::vertex_normals;
 use radiosity::render::{RenderMode, RenderOptions, Renderer};
@@ -70,22 +70,14 @@ fn tube_scene(vn: bool) -> Scene {
 
 /// Meshes a scene's surfaces as the pipeline does.
 fn mesh(scene: &Scene, max_edge: f64, crease_angle_deg: f64) -> Mesh {
-    let surfaces: Vec<SurfaceFaces> = scene
-        .surfaces
-        .iter()
-        .map(|s| SurfaceFaces {
-            faces: s.faces.clone(),
-        })
-        .collect();
-    mesh_surfaces(
-        &surfaces,
-        &MeshOptions {
-            max_edge,
-            crease_angle_deg,
-            ..MeshOptions::default()
-        },
-    )
-    .expect("meshing")
+    let options = SolveOptions {
+        max_edge: Some(max_edge),
+        crease_angle_deg,
+        ..SolveOptions::default()
+    };
+    radiosity::pipeline::mesh_scene(scene, &options)
+        .expect("meshing")
+        .0
 }
 
 fn load_err(path: &std::path::Path) -> SceneError {

@@ -436,6 +436,7 @@ fn sphere_surfaces_are_analytic_for_rays_and_tessellated_for_radiosity() {
     for (bad, needle) in [
         (r#""radius": 0.2"#, r#""radius": 0"#),
         (r#""radius": 0.2"#, r#""radius": 0.2, "segments": 7"#),
+        (r#""radius": 0.2"#, r#""radius": 1e31"#),
     ] {
         let e = parse_err(&text.replace(bad, needle));
         assert!(

@@ -173,6 +173,18 @@ impl Mesh {
             .collect()
     }
 
+    /// The corner positions of patch `i`, in order (counter-clockwise from the front).
+    ///
+    /// # Panics
+    /// If `i` is not a patch index.
+    pub fn patch_polygon(&self, i: usize) -> Vec<DVec3> {
+        self.patches[i]
+            .corners()
+            .iter()
+            .map(|&c| self.vertices[c as usize])
+            .collect()
+    }
+
     /// Total area of all patches.
     pub fn total_area(&self) -> f64 {
         self.patches.iter().map(|p| p.area).sum()

@@ -766,11 +766,7 @@ impl<'a> Analytic<'a> {
 
     /// The corners of patch `i`.
     fn polygon(&self, i: usize) -> Vec<DVec3> {
-        self.mesh.patches[i]
-            .corners()
-            .iter()
-            .map(|&c| self.mesh.vertices[c as usize])
-            .collect()
+        self.mesh.patch_polygon(i)
     }
 
     /// Whether every corner of patch `j` is on or behind the plane of patch `i`.

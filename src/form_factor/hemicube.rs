@@ -219,11 +219,7 @@ impl<'m> Hemicube<'m> {
 
     /// The corners of patch `j`.
     fn polygon(&self, j: usize) -> Vec<DVec3> {
-        self.mesh.patches[j]
-            .corners()
-            .iter()
-            .map(|&c| self.mesh.vertices[c as usize])
-            .collect()
+        self.mesh.patch_polygon(j)
     }
 
     /// Rasterises the hemicube at `eye` for shooter `i` into the scratch buffer.

@@ -61,12 +61,7 @@ impl Emitter {
         (0..mesh.patches.len())
             .filter(|&i| solved.emission[i].iter().any(|&e| e > 0.0))
             .map(|i| {
-                let p = &mesh.patches[i];
-                let corners: Vec<DVec3> = p
-                    .corners()
-                    .iter()
-                    .map(|&c| mesh.vertices[c as usize])
-                    .collect();
+                let corners = mesh.patch_polygon(i);
                 let areas: Vec<f64> = (1..corners.len() - 1)
                     .map(|k| {
                         0.5 * (corners[k] - corners[0])

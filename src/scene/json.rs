@@ -18,7 +18,7 @@ use super::{
     SceneError, Surface,
 };
 use crate::color::Rgb;
-use crate::trace::{Sphere, MAX_SEGMENTS, MIN_SEGMENTS};
+use crate::trace::{Sphere, MAX_COORDINATE, MAX_SEGMENTS, MIN_SEGMENTS};
 
 /// The only format version this code reads.
 const VERSION: u64 = 1;
@@ -416,6 +416,11 @@ fn sphere_surface(
         return Err(err(format!(
             "radius {} must be finite and > 0",
             sphere.radius
+        )));
+    }
+    if sphere.center.abs().max_element() + sphere.radius > MAX_COORDINATE {
+        return Err(err(format!(
+            "it reaches beyond the coordinate limit {MAX_COORDINATE:e} of the ray tracer"
         )));
     }
     if !(MIN_SEGMENTS..=MAX_SEGMENTS).contains(&spec.segments) || spec.segments % 2 != 0 {
