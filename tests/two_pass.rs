@@ -513,6 +513,25 @@ fn glass_sphere_surface_refracts_by_snells_law() {
     let exit_angle = (PI - ti) - (PI - 2.0 * tt);
     let y_small = exit_angle.sin() - (5.0 - exit_angle.cos()) * dev.tan();
     assert!(y_small.abs() < 0.25, "{y_small}");
+    // The grid traverses the same primitives, the tessellation hidden the same way.
+    let grid = Renderer::new(
+        &scene,
+        &solved,
+        RenderOptions {
+            mode: RenderMode::Gouraud,
+            accel: radiosity::render::Accel::Grid,
+            ..RenderOptions::default()
+        },
+    )
+    .unwrap();
+    for b in [0.0, 0.05, 0.3, 0.5, 0.9] {
+        let ray = Ray::new(DVec3::new(0.0, b, -5.0), DVec3::Z);
+        assert_eq!(
+            grid.radiance(&ray, &mut Pcg32::new(1, 0)).radiance,
+            r.radiance(&ray, &mut Pcg32::new(1, 0)).radiance,
+            "offset {b}"
+        );
+    }
     let near = r.radiance(
         &Ray::new(DVec3::new(0.0, small, -5.0), DVec3::Z),
         &mut Pcg32::new(1, 0),
