@@ -4,7 +4,8 @@
 //!
 //! Each triangle is listed in every cell its bounding box (padded by [`PAD`] of the grid
 //! diagonal) overlaps; a ray visits the cells it crosses in order of `t`, testing their
-//! triangles with the same watertight test as the BVH ([`intersect_triangle`]), and stops when
+//! triangles with the same watertight test as the BVH ([`PreparedRay`], the ray sheared once per
+//! query), and stops when
 //! the nearest hit so far lies before the exit of the current cell. The answers are the BVH's:
 //! every hit point lies in a visited cell (the padding absorbs rounding at cell faces). No
 //! mailboxing: a triangle spanning several cells may be tested more than once.
@@ -16,7 +17,7 @@
 
 use glam::DVec3;
 
-use crate::trace::{intersect_triangle, Bvh, Hit, Ray};
+use crate::trace::{Bvh, Hit, PreparedRay, Ray};
 
 /// Target triangles per cell.
 pub const DENSITY: f64 = 0.5;
@@ -80,6 +81,7 @@ impl Grid {
     ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut limit = t_max;
+        let prepared = PreparedRay::new(ray.origin, ray.dir);
         self.cells
             .walk(ray, t_min.max(0.0), t_max, |items, t_exit| {
                 for &p in items {
@@ -87,7 +89,7 @@ impl Grid {
                         continue;
                     }
                     let tri = &self.triangles[p as usize];
-                    if let Some(h) = intersect_triangle(ray.origin, ray.dir, tri, t_min, limit) {
+                    if let Some(h) = prepared.intersect(tri, t_min, limit) {
                         limit = h.t;
                         best = Some(Hit {
                             t: h.t,
@@ -113,17 +115,13 @@ impl Grid {
         accept: impl Fn(u32) -> bool,
     ) -> bool {
         let mut found = false;
+        let prepared = PreparedRay::new(ray.origin, ray.dir);
         self.cells.walk(ray, t_min.max(0.0), t_max, |items, _| {
             found = items.iter().any(|&p| {
                 accept(p)
-                    && intersect_triangle(
-                        ray.origin,
-                        ray.dir,
-                        &self.triangles[p as usize],
-                        t_min,
-                        t_max,
-                    )
-                    .is_some()
+                    && prepared
+                        .intersect(&self.triangles[p as usize], t_min, t_max)
+                        .is_some()
             });
             found
         });

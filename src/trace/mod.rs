@@ -26,7 +26,7 @@ pub use bench::{cornell_like_box, measure_throughput, sample_queries, Query, Thr
 pub use bvh::{Aabb, Bvh, MAX_COORDINATE};
 pub use ray::{offset_ray_origin, Hit, Ray, OFFSET_ULPS};
 pub use sphere::{Sphere, MAX_SEGMENTS, MIN_SEGMENTS};
-pub use triangle::{intersect_triangle, TriangleHit};
+pub use triangle::{intersect_triangle, PreparedRay, TriangleHit};
 
 /// A BVH over the triangles of a patch mesh, with the triangle → patch map.
 #[derive(Clone, Debug)]

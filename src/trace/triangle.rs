@@ -167,6 +167,24 @@ fn exact_sign_difference_of_products(a: f64, b: f64, c: f64, d: f64) -> f64 {
     e - f
 }
 
+/// A ray prepared once (its shear and permutation) for many watertight triangle tests, as the
+/// BVH does internally; for traversals outside it (the uniform grid).
+#[derive(Clone, Copy, Debug)]
+pub struct PreparedRay(ShearedRay);
+
+impl PreparedRay {
+    /// Prepares the ray from `origin` along `dir`.
+    pub fn new(origin: DVec3, dir: DVec3) -> PreparedRay {
+        PreparedRay(ShearedRay::new(origin, dir))
+    }
+
+    /// [`intersect_triangle`] for this ray: the same bits, without redoing the shear.
+    #[inline]
+    pub fn intersect(&self, tri: &[DVec3; 3], t_min: f64, t_max: f64) -> Option<TriangleHit> {
+        self.0.intersect_dyn(tri, t_min, t_max)
+    }
+}
+
 /// Intersects `ray` (origin, unit direction) with triangle `tri` within `(t_min, t_max)` by
 /// the watertight test; a convenience for single tests (the BVH prepares the ray once).
 pub fn intersect_triangle(
