@@ -19,8 +19,8 @@
 //! - renders: seconds, rays per second and the RMS per-pixel standard error (% of the mean
 //!   luminance) of `gather` at 16 and 64 gather rays per pixel on 512 x 512 and at 256 on
 //!   128 x 128, and of noise-free `gouraud` on 512 x 512 (`--quick`: 256 x 256, no 256-ray row).
-//!   Only the indirect part of the gather's error falls as `N^-1/2` (the 4 shadow rays per
-//!   emitter patch stay), so it falls by at most about 2 from 16 to 64 rays.
+//!   Only the indirect part of the gather's error falls as `N^-1/2` (the 16 shadow rays per
+//!   emitting surface stay), so it falls by at most about 2 from 16 to 64 rays.
 //!
 //! Timings are wall-clock on however many threads rayon has; run on an otherwise idle machine.
 
@@ -420,9 +420,10 @@ fn print_renders(scene: &Scene, solved: &Solved, cases: &[RenderCase]) -> Result
         v
     });
     println!(
-        "\n## Renders of the Cornell box: speed against error ({}; BVH, 1 spp, 4 shadow rays per \
-         emitter patch)\n",
-        sizes.join(", ")
+        "\n## Renders of the Cornell box: speed against error ({}; BVH, 1 spp, {} shadow rays per \
+         emitting surface)\n",
+        sizes.join(", "),
+        RenderOptions::default().shadow_rays
     );
     println!(
         "Error: RMS over pixels of the renderer's per-pixel standard error estimate, in % of the \

@@ -229,8 +229,9 @@ struct ImageArgs {
     /// gather: cosine-weighted hemisphere rays per sample (indirect noise ~ N^-1/2).
     #[arg(long, default_value_t = 64)]
     gather_rays: u32,
-    /// gather: shadow rays per emitter patch and sample.
-    #[arg(long, default_value_t = 4)]
+    /// gather: shadow rays per emitting surface and sample, spread over its patches by their
+    /// exact factors (penumbra noise ~ N^-1/2; exact off the penumbrae).
+    #[arg(long, default_value_t = 16)]
     shadow_rays: u32,
     /// Exposure k (display value = k * radiance); default: automatic, the 95th percentile of
     /// pixel luminance maps to 0.9.
@@ -329,7 +330,7 @@ impl ImageArgs {
             height: None,
             spp: 1,
             gather_rays: 64,
-            shadow_rays: 4,
+            shadow_rays: 16,
             exposure: None,
             ray_bench: false,
             false_color: false,

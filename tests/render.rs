@@ -136,6 +136,72 @@ fn stated_gather_noise_matches_the_observed_spread() {
     );
 }
 
+/// Penumbra: a black card at half height hides part of the lamp from a floor point, so only
+/// the direct term is noisy (the floor sees no lit surface but the lamp, which reflects
+/// nothing). Over 1000 gathers with 16 shadow rays the mean matches a 65,536-ray reference
+/// within 4 standard errors of the mean (the per-surface estimator is unbiased), and the
+/// stated error bounds the observed spread without overstating it by more than 2x (the
+/// binomial formula is conservative for stratified rays).
+#[test]
+fn penumbra_direct_light_is_unbiased_with_an_honest_error() {
+    let dir = common::tempdir();
+    let text = r#"{"name": "penumbra",
+  "materials": {"floor": {"reflectance": [0.5, 0.5, 0.5]},
+                "black": {"reflectance": [0, 0, 0]},
+                "lamp": {"reflectance": [0, 0, 0], "emission": [10, 10, 10]}},
+  "surfaces": [
+    {"name": "floor", "material": "floor", "polygon": [[-2,0,-2],[-2,0,2],[2,0,2],[2,0,-2]]},
+    {"name": "lamp", "material": "lamp", "polygon": [[-0.5,1,-0.5],[0.5,1,-0.5],[0.5,1,0.5],[-0.5,1,0.5]]},
+    {"name": "card", "material": "black", "polygon": [[-1,0.5,-1],[-1,0.5,1],[0,0.5,1],[0,0.5,-1]]}
+  ],
+  "meshing": {"max_edge": 0.25}
+}"#;
+    let scene = common::load(&common::write(dir.path(), "penumbra.json", text));
+    let solved = common::solve(&scene, &SolveOptions::default());
+    // (0.1, 0, 0) sees the lamp over the card's edge at x = 0 down to x = -0.1: a penumbra.
+    let eye = DVec3::new(0.1, 0.4, -0.3);
+    let ray = Ray::new(eye, (DVec3::new(0.1, 0.0, 0.0) - eye).normalize());
+    let radiance = |shadow_rays: u32, seed: u64| {
+        Renderer::new(
+            &scene,
+            &solved,
+            RenderOptions {
+                shadow_rays,
+                gather_rays: 2,
+                ..options(RenderMode::Gather)
+            },
+        )
+        .unwrap()
+        .radiance(&ray, &mut Pcg32::new(seed, 0))
+    };
+    let reference = radiance(1 << 16, 99).radiance[0];
+    let unblocked = plate_exact(0.1, 0.0);
+    assert!(
+        reference > 0.2 * unblocked && reference < 0.8 * unblocked,
+        "penumbra: {reference} of {unblocked}"
+    );
+    let runs = 1000;
+    let (mut sum, mut sum2, mut stated) = (0.0, 0.0, 0.0);
+    for k in 0..runs {
+        let s = radiance(16, k);
+        sum += s.radiance[0];
+        sum2 += s.radiance[0] * s.radiance[0];
+        stated += s.variance[0];
+    }
+    let n = runs as f64;
+    let mean = sum / n;
+    let observed = ((sum2 - n * mean * mean) / (n - 1.0)).sqrt();
+    let stated = (stated / n).sqrt();
+    assert!(
+        (mean - reference).abs() < 4.0 * observed / n.sqrt() + 1e-3 * reference,
+        "mean {mean} vs reference {reference} (spread {observed})"
+    );
+    assert!(
+        observed <= 1.1 * stated && stated <= 2.0 * observed,
+        "observed spread {observed:.4e} vs stated std error {stated:.4e}"
+    );
+}
+
 fn cornell() -> &'static (Scene, Solved) {
     static CELL: OnceLock<(Scene, Solved)> = OnceLock::new();
     CELL.get_or_init(|| {

@@ -3,11 +3,17 @@
 //!
 //! At a visible point `x` on patch `i` (front side, normal `n`):
 //! `L(x) = E_i / pi + rho_i / pi * (H_direct(x) + H_indirect(x))` with
-//! - `H_direct = sum_e E_e F_{dx->e} V_e`: `F_{dx->e}` the exact point-to-polygon factor
-//!   ([`point_to_polygon`]) of each emitter patch `e`, `V_e` the visible fraction of
-//!   `shadow_rays` shadow rays to uniform points of `e`. Exact when `e` is wholly visible or
-//!   wholly hidden; in penumbra, the binomial noise of `V_e` plus the variation of the kernel
-//!   over `e` (first order in the emitter patch size over the distance).
+//! - `H_direct = sum_S E_S F_S V_S` over emitting surfaces `S` (one material each):
+//!   `F_S = sum_{e in S} F_{dx->e}` from the exact point-to-polygon factor
+//!   ([`point_to_polygon`]) of each emitter patch `e`, and `V_S` the visible fraction of
+//!   `shadow_rays` shadow rays per surface, spread over its patches in proportion to their
+//!   factors (stratified: ray `k` picks the patch at `(k + u) / S` of the cumulative factor)
+//!   to uniform points of each. Its expectation is `sum_e E F_e V_e` with `V_e` the patch's
+//!   visible area fraction; exact when the surface is wholly visible or wholly hidden (every
+//!   pixel off the penumbrae); in penumbra, the binomial noise of `V_S` plus the variation of
+//!   the kernel over each patch (first order in the emitter patch size over the distance).
+//!   Rays go where the kernel is, and their number does not grow with the emitter's patch
+//!   count.
 //! - plus `sum_l I_l cos(theta_l) / r_l^2 V_l` of the point lights, one shadow ray each
 //!   (exact: a point light casts hard shadows);
 //! - `H_indirect = (1/N) sum_k (B(y_k) - E(y_k))` over `N = gather_rays` cosine-weighted rays
@@ -15,22 +21,26 @@
 //!   interpolated radiosity where ray `k` lands, minus that patch's emission (counted in the
 //!   direct term); 0 on back sides and for rays that leave the scene.
 //!
-//! Noise: the standard error of `L(x)` is `rho_i / pi * sqrt(s_B^2 / N + sum_e (E_e F_e)^2
-//! p_e (1 - p_e) / (S - 1))` with `s_B^2` the sample variance of the gathered values,
-//! `p_e` the visible fraction and `S = shadow_rays` (the direct term is taken as exact for
-//! `S = 1`); measured: the default Cornell box render (512 x 512, 64 gather rays, 1 spp) has an
-//! rms per-pixel standard error of 4.3% of the mean pixel luminance, and over 2000 repeated
-//! gathers the observed spread matches the stated error within 1% (tests/render.rs). Bias: the interpolated radiosity's discretisation error enters only the indirect
-//! term, one bounce removed.
+//! Noise: the standard error of `L(x)` is `rho_i / pi * sqrt(s_B^2 / N + sum_S (E_S F_S)^2
+//! p_S (1 - p_S) / (S - 1))` with `s_B^2` the sample variance of the gathered values,
+//! `p_S` the visible fraction and `S = shadow_rays` (the binomial formula of independent
+//! rays, conservative for the stratified ones; the direct term is taken as exact for
+//! `S = 1`); measured: the default Cornell box render (512 x 512, 64 gather rays, 16 shadow
+//! rays, 1 spp) has an rms per-pixel standard error of 4.5% of the mean pixel luminance
+//! (4.3% with the former 4 rays per emitter patch, 168 per pixel, at 1.5x the time); over
+//! 2000 repeated gathers the observed spread matches the stated error within 30%, and in a
+//! penumbra the mean of 1000 gathers matches a 65,536-ray reference with the stated error
+//! bounding the spread (tests/render.rs). Bias: the interpolated radiosity's discretisation
+//! error enters only the indirect term, one bounce removed.
+//!
+//! Phong mode (Phong 1975) runs the same gather with the shading normal interpolated from the
+//! per-vertex normals ([`super::normals`]: OBJ `vn` normals, else area-weighted patch normals
+//! around each vertex, split at creases) in place of the patch normal.
 //!
 //! | parameter | meaning | default | effect |
 //! |---|---|---|---|
-//! Phong mode (Phong 1975) runs the same gather with the shading normal interpolated from the
-//! per-vertex normals (area-weighted patch normals around each vertex; vertices are split at
-//! creases, so the normals are crease-angle vertex normals) in place of the patch normal.
-//!
 //! | `gather_rays` | cosine-weighted rays per visible point | 64 | indirect noise ~ N^-1/2; time ~ N |
-//! | `shadow_rays` | shadow rays per emitter patch | 4 | penumbra noise ~ S^-1/2; time ~ S x emitter patches |
+//! | `shadow_rays` | shadow rays per emitting surface | 16 | penumbra noise ~ S^-1/2; time ~ S x emitting surfaces |
 
 use std::f64::consts::PI;
 
@@ -48,6 +58,9 @@ use crate::trace::Ray;
 #[derive(Clone, Debug)]
 pub(crate) struct Emitter {
     pub patch: u32,
+    /// The scene surface the patch meshes (emitters of one surface are contiguous and share
+    /// one material).
+    pub surface: u32,
     pub corners: Vec<DVec3>,
     pub emission: [f64; 3],
     /// Fan triangles `(c0, c_k, c_k+1)` and their cumulative area fractions.
@@ -80,6 +93,7 @@ impl Emitter {
                     .collect();
                 Emitter {
                     patch: i as u32,
+                    surface: mesh.patches[i].surface.0,
                     corners,
                     emission: solved.emission[i],
                     cumulative,
@@ -134,16 +148,26 @@ pub(crate) fn gather(
 
     let mut h_direct = [0.0; 3];
     let mut var_direct = [0.0; 3];
-    for em in emitters {
-        if em.patch == sp.patch {
-            continue;
+    let mut cumulative: Vec<f64> = Vec::new();
+    // One emitting surface at a time: its patches' exact factors, and S shadow rays spread
+    // over them in proportion to those factors (stratified), to uniform points of each.
+    for group in emitters.chunk_by(|a, b| a.surface == b.surface && a.emission == b.emission) {
+        cumulative.clear();
+        let mut total = 0.0;
+        for em in group {
+            if em.patch != sp.patch {
+                total += point_to_polygon(x, n, &em.corners).max(0.0);
+            }
+            cumulative.push(total);
         }
-        let f = point_to_polygon(x, n, &em.corners);
-        if f <= 0.0 {
+        if total <= 0.0 {
             continue;
         }
         let (mut visible, mut valid) = (0u32, 0u32);
-        for _ in 0..shadow_rays {
+        for k in 0..shadow_rays {
+            let u = (f64::from(k) + rng.next_f64()) / f64::from(shadow_rays) * total;
+            let pick = cumulative.partition_point(|&c| c <= u).min(group.len() - 1);
+            let em = &group[pick];
             let q = em.sample(rng);
             // Points behind x's tangent plane carry no weight in F: they do not count.
             if (q - x).dot(n) <= 0.0 {
@@ -166,7 +190,7 @@ pub(crate) fn gather(
             0.0
         };
         for c in 0..3 {
-            let k = em.emission[c] * f;
+            let k = group[0].emission[c] * total;
             h_direct[c] += k * p;
             var_direct[c] += k * k * noise;
         }

@@ -15,7 +15,7 @@
 //! | `mode` | shading | `gather` | see above |
 //! | `spp` | samples per pixel | 1 | anti-aliasing; noise of `gather` ~ spp^-1/2; time ~ spp |
 //! | `gather_rays` | `gather`: hemisphere rays per sample | 64 | indirect noise ~ N^-1/2 |
-//! | `shadow_rays` | `gather`: shadow rays per emitter patch and sample | 4 | penumbra noise |
+//! | `shadow_rays` | `gather`: shadow rays per emitting surface and sample | 16 | penumbra noise |
 //! | `seed` | seed of every pixel's stream | 1 | — |
 //! | `accel` | `bvh` ([`crate::trace`]) or `grid` ([`grid`], 3D-DDA) for mesh and spheres | `bvh` | time only |
 //! | `highlight` | lobe of point-light highlights: `blinn` or `phong` ([`shade`]) | `blinn` | — |
@@ -292,7 +292,7 @@ impl Default for RenderOptions {
             accel: Accel::Bvh,
             spp: 1,
             gather_rays: 64,
-            shadow_rays: 4,
+            shadow_rays: 16,
             seed: 1,
             highlight: Highlight::Blinn,
         }
@@ -373,7 +373,7 @@ impl RenderStats {
         let o = &self.options;
         let knobs = match o.mode {
             RenderMode::Gather | RenderMode::Phong => format!(
-                ", {} gather rays, {} shadow rays/emitter patch",
+                ", {} gather rays, {} shadow rays/emitting surface",
                 o.gather_rays, o.shadow_rays
             ),
             _ => String::new(),
