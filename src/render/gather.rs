@@ -16,20 +16,23 @@
 //!   count.
 //! - plus `sum_l I_l cos(theta_l) / r_l^2 V_l` of the point lights, one shadow ray each
 //!   (exact: a point light casts hard shadows);
-//! - `H_indirect = (1/N) sum_k (B(y_k) - E(y_k))` over `N = gather_rays` cosine-weighted rays
-//!   (pdf `cos / pi`, so each ray's irradiance estimate is `pi L = B`), `B(y)` the Gouraud
+//! - `H_indirect = (1/N) sum_k (B(y_k) - E(y_k))` over `N = gather_rays` cosine-weighted rays,
+//!   stratified (one jittered point in each of `rows x cols = N` cells of the unit square,
+//!   mapped by Malley's method: pdf `cos / pi`, so each ray's irradiance estimate is `pi L = B`), `B(y)` the Gouraud
 //!   interpolated radiosity where ray `k` lands, minus that patch's emission (counted in the
 //!   direct term); 0 on back sides and for rays that leave the scene.
 //!
-//! Noise: the standard error of `L(x)` is `rho_i / pi * sqrt(s_B^2 / N + sum_S (E_S F_S)^2
-//! p_S (1 - p_S) / (S - 1))` with `s_B^2` the sample variance of the gathered values,
+//! Noise: the standard error of `L(x)` is `rho_i / pi * sqrt(V_B + sum_S (E_S F_S)^2
+//! p_S (1 - p_S) / (S - 1))` with `V_B` the collapsed-strata variance of the mean of the
+//! gathered values ([`stratified_mean`]; the spread of pairs of neighbouring strata),
 //! `p_S` the visible fraction and `S = shadow_rays` (the binomial formula of independent
 //! rays, conservative for the stratified ones; the direct term is taken as exact for
-//! `S = 1`); measured: the default Cornell box render (512 x 512, 64 gather rays, 16 shadow
-//! rays, 1 spp) has an rms per-pixel standard error of 4.5% of the mean pixel luminance
-//! (4.3% with the former 4 rays per emitter patch, 168 per pixel, at 1.5x the time); over
-//! 2000 repeated gathers the observed spread matches the stated error within 30%, and in a
-//! penumbra the mean of 1000 gathers matches a 65,536-ray reference with the stated error
+//! `S = 1`); measured (`cargo run --release --example render_noise`): the default Cornell box
+//! render (256 x 256, 64 gather rays, 16 shadow rays, 1 spp) has an actual rms per-pixel
+//! standard error (two seeds) of 2.67% of the mean luminance, against a stated 3.45% (the
+//! stratification took it from 4.28%, stated 4.46%, at the same cost); over 2000 repeated
+//! gathers of a plate the stated error bounds the observed spread at 1.66x it (16 rays), and in
+//! a penumbra the mean of 1000 gathers matches a 65,536-ray reference with the stated error
 //! bounding the spread (tests/render.rs). Bias: the interpolated radiosity's discretisation
 //! error enters only the indirect term, one bounce removed.
 //!
@@ -214,10 +217,15 @@ pub(crate) fn gather(
     }
 
     let (t, b) = orthonormal_basis(n);
-    let mut sum = [0.0; 3];
-    let mut sum2 = [0.0; 3];
-    for _ in 0..gather_rays {
-        let local = cosine_hemisphere(DVec2::new(rng.next_f64(), rng.next_f64()));
+    let (rows, cols) = strata(gather_rays);
+    let mut values = vec![[0.0; 3]; gather_rays as usize];
+    for (k, value) in values.iter_mut().enumerate() {
+        let (row, col) = (k as u32 / cols, k as u32 % cols);
+        let u = DVec2::new(
+            (f64::from(col) + rng.next_f64()) / f64::from(cols),
+            (f64::from(row) + rng.next_f64()) / f64::from(rows),
+        );
+        let local = cosine_hemisphere(u);
         let dir = (local.x * t + local.y * b + local.z * n).normalize();
         let ray = Ray::new(trace.offset_origin(x, geometric, dir), dir);
         out.gather_rays += 1;
@@ -230,23 +238,88 @@ pub(crate) fn gather(
         }
         let b_y = y.interpolate(&solved.vertex_radiosity);
         let e_y = solved.emission[y.patch as usize];
-        for c in 0..3 {
-            let v = (b_y[c] - e_y[c]).max(0.0);
-            sum[c] += v;
-            sum2[c] += v * v;
-        }
+        *value = std::array::from_fn(|c| (b_y[c] - e_y[c]).max(0.0));
     }
-    let nr = f64::from(gather_rays.max(1));
+    let (mean, var_mean) = stratified_mean(&values, cols);
     for c in 0..3 {
-        let mean = sum[c] / nr;
-        let var_mean = if gather_rays > 1 {
-            ((sum2[c] - nr * mean * mean) / (nr - 1.0)).max(0.0) / nr
-        } else {
-            0.0
-        };
         let k = rho[c] / PI;
-        out.radiance[c] += k * (h_direct[c] + mean);
-        out.variance[c] = k * k * (var_direct[c] + var_mean);
+        out.radiance[c] += k * (h_direct[c] + mean[c]);
+        out.variance[c] = k * k * (var_direct[c] + var_mean[c]);
     }
     out
+}
+
+/// The `rows x cols` strata of `n` hemisphere rays: `rows` the largest divisor of `n` not
+/// above `sqrt(n)` (8 x 8 for 64; a prime `n` gives one row of `n`).
+fn strata(n: u32) -> (u32, u32) {
+    let n = n.max(1);
+    let rows = (1..=f64::from(n).sqrt() as u32)
+        .rev()
+        .find(|r| n % r == 0)
+        .unwrap_or(1);
+    (rows, n / rows)
+}
+
+/// The mean of one value per stratum (row-major, `cols` per row) and the variance of that
+/// mean by collapsed strata (Cochran 1977, section 5A.12): neighbouring strata of a row are
+/// grouped in pairs (a triple closes an odd row), and `Var(mean) = (1/N^2) sum_groups
+/// g/(g-1) sum_{h in group} (v_h - vbar_group)^2`. Conservative: the spread between
+/// neighbouring strata's means adds to it. 0 for a single value.
+fn stratified_mean(values: &[[f64; 3]], cols: u32) -> ([f64; 3], [f64; 3]) {
+    let n = values.len();
+    let mut mean = [0.0; 3];
+    for v in values {
+        for c in 0..3 {
+            mean[c] += v[c] / n as f64;
+        }
+    }
+    let mut var = [0.0; 3];
+    if n < 2 {
+        return (mean, var);
+    }
+    let cols = cols as usize;
+    for row in values.chunks(cols) {
+        let mut start = 0;
+        while start < row.len() {
+            // Pairs, with the last three together when the row is odd (a row of 1 joins
+            // nothing and only happens for n = 1).
+            let left = row.len() - start;
+            let g = if left == 3 { 3 } else { 2.min(left) };
+            let group = &row[start..start + g];
+            start += g;
+            if g < 2 {
+                continue;
+            }
+            for c in 0..3 {
+                let m = group.iter().map(|v| v[c]).sum::<f64>() / g as f64;
+                let ss: f64 = group.iter().map(|v| (v[c] - m).powi(2)).sum();
+                var[c] += ss * g as f64 / (g as f64 - 1.0);
+            }
+        }
+    }
+    (mean, var.map(|v| v / (n * n) as f64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strata_and_collapsed_strata_variance() {
+        assert_eq!(strata(64), (8, 8));
+        assert_eq!(strata(12), (3, 4));
+        assert_eq!(strata(13), (1, 13));
+        assert_eq!(strata(1), (1, 1));
+        // Pairs (1, 3) and (5, 7): each contributes (a - b)^2 = 4, so Var(mean) = 8 / 16.
+        let v = |x: &[f64]| x.iter().map(|&a| [a, 2.0 * a, 0.0]).collect::<Vec<_>>();
+        let (mean, var) = stratified_mean(&v(&[1.0, 3.0, 5.0, 7.0]), 4);
+        assert_eq!((mean[0], var[0], var[1], var[2]), (4.0, 0.5, 2.0, 0.0));
+        // An odd row closes with a triple: (1, 2, 6) has mean 3 and sum of squares 14, times
+        // 3/2, over 3^2.
+        let (mean, var) = stratified_mean(&v(&[1.0, 2.0, 6.0]), 3);
+        assert!((mean[0] - 3.0).abs() < 1e-15 && (var[0] - 21.0 / 9.0).abs() < 1e-14);
+        // Constant values: no variance; one value: none stated.
+        assert_eq!(stratified_mean(&v(&[2.0; 6]), 3).1, [0.0; 3]);
+        assert_eq!(stratified_mean(&v(&[5.0]), 1), ([5.0, 10.0, 0.0], [0.0; 3]));
+    }
 }
