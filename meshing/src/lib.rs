@@ -18,6 +18,7 @@ mod bisect;
 mod crease;
 mod grid;
 mod mesh;
+mod pairing;
 mod polygon;
 mod subdivide;
 

@@ -4,7 +4,8 @@
 //! `max_edge` the faces are the patches (triangles and strictly convex quads as they are, other
 //! polygons ear-clipped); else if every face is a strictly convex quad, structured bilinear grids
 //! whose counts agree across shared edges ([`crate::grid`]); else ear clipping and conforming
-//! longest-edge bisection (Rivara 1984, [`crate::bisect`]). Surfaces with several faces then have
+//! longest-edge bisection (Rivara 1984, [`crate::bisect`]), its triangles then paired into
+//! convex quads across shared longest edges where coplanar ([`crate::pairing`]). Surfaces with several faces then have
 //! their vertices split at creases ([`crate::crease`]).
 //!
 //! | option | meaning | default | effect |
@@ -31,6 +32,7 @@ use crate::bisect::bisect;
 use crate::crease::split_creases;
 use crate::grid::{segments, Layout};
 use crate::mesh::{Mesh, MeshError, MeshOptions, Patch, SurfaceFaces, SurfaceId};
+use crate::pairing::pair_triangles;
 use crate::polygon::Polygon;
 
 /// A multiplicative hasher for integer keys (the std SipHash is needlessly slow here).
@@ -303,7 +305,7 @@ pub(crate) fn mesh_surfaces(
                             .saturating_add(remaining),
                     )
                 })?;
-                cells.extend(refined.into_iter().map(|[a, b, c]| ([a, b, c, 0], 3)));
+                cells.extend(pair_triangles(&verts, &refined));
             }
         }
         let geometry: Vec<(f64, DVec3, DVec3)> = cells
@@ -785,7 +787,8 @@ mod tests {
 
     #[test]
     fn estimate_bounds_the_real_count() {
-        // Measured real / estimate: 0.2 to 0.8 for these shapes (1 for grids).
+        // Measured real / estimate: 0.15 to 0.8 for these shapes (1 for grids); the estimate
+        // counts bisected triangles, of which pairing into quads keeps about half.
         let shapes: Vec<(&str, Vec<[f64; 3]>)> = vec![
             ("L shape", L_SHAPE.to_vec()),
             ("U shape", U_SHAPE.to_vec()),
@@ -801,7 +804,7 @@ mod tests {
                 let est = estimate_patch_count(&s, h) as f64;
                 let real = mesh_surfaces(&s, &options(h)).unwrap().patches.len() as f64;
                 assert!(
-                    real <= est && est <= 6.0 * real,
+                    real <= est && est <= 12.0 * real,
                     "{what} at max_edge {h}: estimate {est}, real {real}"
                 );
             }
@@ -932,7 +935,8 @@ mod tests {
         let refs: Vec<&[[f64; 3]]> = faces.iter().map(|f| &f[..]).collect();
         let s = [surface(&refs)];
         let mesh = mesh_surfaces(&s, &options(0.1)).unwrap();
-        assert!(mesh.patches.iter().all(|p| p.corner_count == 3));
+        // A grid makes quads only; bisection leaves triangles (some paired into quads).
+        assert!(mesh.patches.iter().any(|p| p.corner_count == 3));
         let area = 5.5 + 20.0;
         assert!((mesh.total_area() - area).abs() < 1e-12 * area);
         assert!(longest_patch_edge(&mesh) <= 0.1 * (1.0 + 1e-12));
