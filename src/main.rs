@@ -197,6 +197,9 @@ struct StudyArgs {
     /// The small grid (a few seconds; what the tests run).
     #[arg(long)]
     quick: bool,
+    /// No per-run progress lines on stderr.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -715,6 +718,9 @@ fn run_study(args: &StudyArgs) -> Result<()> {
         quick: args.quick,
     };
     let result = study::run_study(&options, &mut |r| {
+        if args.quiet {
+            return;
+        }
         eprintln!(
             "{:>13} level {:>2} {:>16} {:>12}: N {:>5}, {:>8.3} s, patch RMS {:.2e}, vertex RMS {:.2e}",
             r.case.name(),

@@ -4,7 +4,8 @@
 //! A [`Polygon`] is checked once in its constructor (finite, simple, planar, non-degenerate);
 //! everything downstream assumes those properties. [`mesh_surfaces`] subdivides every surface
 //! uniformly into patches no longer than `max_edge` — structured grids for single convex quads,
-//! longest-edge bisection (Rivara 1984) for everything else — so that patches of one surface
+//! longest-edge bisection (Rivara 1984) for everything else, its triangles paired into quads
+//! where they form coplanar convex ones — so that patches of one surface
 //! share vertices and the mesh has no T-junctions inside a surface.
 //!
 //! Key design decision: a [`Patch`] is the unit of the linear system (row `i` of F is patch `i`),
