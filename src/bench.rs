@@ -50,9 +50,9 @@ pub fn run(quick: bool) -> Result<()> {
     let scene = scene::cornell_box();
     // max_edge in mm for about 1k, 4k and 16k patches of the Cornell box.
     let sizes: &[f64] = if quick {
-        &[58.0, 29.0]
+        &[51.0, 24.5]
     } else {
-        &[58.0, 29.0, 14.5]
+        &[51.0, 24.5, 12.25]
     };
     println!(
         "Cornell box benchmarks on {} threads",
