@@ -113,18 +113,8 @@ fn stated_gather_noise_matches_the_observed_spread() {
     let eye = DVec3::new(0.3, 0.7, -3.0);
     let target = DVec3::new(0.2, 0.0, 0.1);
     let ray = Ray::new(eye, (target - eye).normalize());
-    let runs = 2000;
-    let (mut sum, mut sum2, mut stated) = (0.0, 0.0, 0.0);
-    for k in 0..runs {
-        let s = renderer.radiance(&ray, &mut Pcg32::new(7, k));
-        sum += s.radiance[0];
-        sum2 += s.radiance[0] * s.radiance[0];
-        stated += s.variance[0];
-    }
-    let n = runs as f64;
-    let mean = sum / n;
-    let observed = ((sum2 - n * mean * mean) / (n - 1.0)).sqrt();
-    let stated = (stated / n).sqrt();
+    let (mean, observed, stated) =
+        red_spread((0..2000).map(|k| renderer.radiance(&ray, &mut Pcg32::new(7, k))));
     let direct = plate_exact(0.2, 0.1);
     assert!(
         mean > direct * 1.001,
@@ -181,25 +171,30 @@ fn penumbra_direct_light_is_unbiased_with_an_honest_error() {
         "penumbra: {reference} of {unblocked}"
     );
     let runs = 1000;
-    let (mut sum, mut sum2, mut stated) = (0.0, 0.0, 0.0);
-    for k in 0..runs {
-        let s = radiance(16, k);
-        sum += s.radiance[0];
-        sum2 += s.radiance[0] * s.radiance[0];
-        stated += s.variance[0];
-    }
-    let n = runs as f64;
-    let mean = sum / n;
-    let observed = ((sum2 - n * mean * mean) / (n - 1.0)).sqrt();
-    let stated = (stated / n).sqrt();
+    let (mean, observed, stated) = red_spread((0..runs).map(|k| radiance(16, k)));
     assert!(
-        (mean - reference).abs() < 4.0 * observed / n.sqrt() + 1e-3 * reference,
+        (mean - reference).abs() < 4.0 * observed / (runs as f64).sqrt() + 1e-3 * reference,
         "mean {mean} vs reference {reference} (spread {observed})"
     );
     assert!(
         observed <= 1.1 * stated && stated <= 2.0 * observed,
         "observed spread {observed:.4e} vs stated std error {stated:.4e}"
     );
+}
+
+/// The red channel over repeated samples: the mean, the observed spread (sample standard
+/// deviation) and the stated standard error (root mean stated variance).
+fn red_spread(samples: impl Iterator<Item = radiosity::render::Sample>) -> (f64, f64, f64) {
+    let (mut n, mut sum, mut sum2, mut stated) = (0.0, 0.0, 0.0, 0.0);
+    for s in samples {
+        n += 1.0;
+        sum += s.radiance[0];
+        sum2 += s.radiance[0] * s.radiance[0];
+        stated += s.variance[0];
+    }
+    let mean = sum / n;
+    let observed = ((sum2 - n * mean * mean) / (n - 1.0)).sqrt();
+    (mean, observed, (stated / n).sqrt())
 }
 
 fn cornell() -> &'static (Scene, Solved) {
