@@ -83,6 +83,12 @@ struct SolveArgs {
     /// Shooting: overshooting (Feda & Purgathofer 1992).
     #[arg(long)]
     overshoot: bool,
+    /// Shooting: compute the true residual of the result (one more pass over every row, computed
+    /// again on demand); without it the residual reported is the unshot fraction. With Monte
+    /// Carlo factors it also shows their non-reciprocity: shooting solves the reciprocal form
+    /// A_j F_ji / A_i, the residual is of the gathering form F_ij.
+    #[arg(long)]
+    true_residual: bool,
     /// Shooting: bytes of the LRU cache of form-factor rows.
     #[arg(long, default_value_t = 0)]
     row_cache: usize,
@@ -470,6 +476,7 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
             omega: args.omega,
             overshoot: args.overshoot,
             cache_bytes: args.row_cache,
+            true_residual: args.true_residual,
             ..SolverOptions::default()
         },
         memory_budget: args.ff.memory_budget,
@@ -799,7 +806,13 @@ fn print_summary(
             ""
         },
     );
-    let residual_kind = if solved.solver_name == "shooting" {
+    // Shooting without --true-residual reports its stopping quantity, and says so in a note.
+    let unshot_only = solved.solver_name == "shooting"
+        && sol
+            .notes
+            .iter()
+            .any(|n| n.starts_with("true residual not computed"));
+    let residual_kind = if unshot_only {
         "unshot fraction"
     } else {
         "relative residual"

@@ -382,9 +382,9 @@ pub fn solve_scene(
             max_shots: options.solver_options.max_shots,
             cache_bytes: options.solver_options.cache_bytes,
             overshoot: options.solver_options.overshoot,
-            // The true residual would cost one more pass over every row; the unshot fraction
-            // is the stopping rule and is reported as such.
-            true_residual: false,
+            // The true residual costs one more pass over every row (computed again on
+            // demand); without it the unshot fraction, the stopping rule, is reported as such.
+            true_residual: options.solver_options.true_residual,
         };
         let (s, r) = shooter.solve_with_report(&problem, &mut observer)?;
         (s, shooter.name(), Some(r))

@@ -633,7 +633,19 @@ fn shooting_and_gauss_seidel_agree_with_point_lights() {
     options.solver_options.tolerance = 1e-10;
     let gs = common::solve(&scene, &options);
     options.solver = radiosity::solvers::SolverKind::Shooting;
+    options.solver_options.true_residual = true;
     let shot = common::solve(&scene, &options);
+    assert!(
+        shot.solution.residual < 1e-8
+            && !shot
+                .solution
+                .notes
+                .iter()
+                .any(|n| n.contains("true residual not computed")),
+        "true residual {:e}, notes {:?}",
+        shot.solution.residual,
+        shot.solution.notes
+    );
     let mut worst: f64 = 0.0;
     for (a, b) in gs.radiosity.iter().zip(&shot.radiosity) {
         for c in 0..3 {

@@ -74,7 +74,7 @@ impl SolverKind {
                 max_shots: options.max_shots,
                 cache_bytes: options.cache_bytes,
                 overshoot: options.overshoot,
-                true_residual: true,
+                true_residual: options.true_residual,
             }),
             SolverKind::Krylov => Box::new(KrylovSolver {
                 tolerance: options.tolerance,
@@ -136,6 +136,9 @@ pub struct SolverOptions {
     pub krylov: KrylovMethod,
     /// Reciprocity needed for CG. Default 1e-12.
     pub reciprocity_tolerance: f64,
+    /// Shooting: compute the true residual of the result (one more gather per patch, i.e. one
+    /// more pass over every row). Default true.
+    pub true_residual: bool,
 }
 
 impl Default for SolverOptions {
@@ -150,6 +153,7 @@ impl Default for SolverOptions {
             overshoot: false,
             krylov: KrylovMethod::Auto,
             reciprocity_tolerance: 1e-12,
+            true_residual: true,
         }
     }
 }
