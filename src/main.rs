@@ -440,11 +440,17 @@ impl Progress for Bars {
     }
 }
 
+/// Loads the scene (the built-in Cornell box without a path) and prints its warnings on
+/// stderr (also with --quiet, which silences progress only; the report keeps them too).
 fn load_scene(path: Option<&Path>) -> Result<Scene> {
-    match path {
-        None => Ok(scene::cornell_box()),
-        Some(p) => scene::load(p).with_context(|| format!("loading scene {}", p.display())),
+    let scene = match path {
+        None => scene::cornell_box(),
+        Some(p) => scene::load(p).with_context(|| format!("loading scene {}", p.display()))?,
+    };
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
     }
+    Ok(scene)
 }
 
 fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {

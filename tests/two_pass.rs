@@ -48,6 +48,9 @@ fn rect_irradiance(i: f64, h: f64, x0: f64, x1: f64, z0: f64, z1: f64) -> f64 {
 const FLOOR: &str =
     r#"{"name": "floor", "material": "floor", "polygon": [[-2,0,-2],[-2,0,2],[2,0,2],[2,0,-2]]}"#;
 
+const FLOOR_W: &str =
+    r#"{"name": "floor", "material": "w", "polygon": [[-2,0,-2],[-2,0,2],[2,0,2],[2,0,-2]]}"#;
+
 const MATTE: &str = r#"{"reflectance": [0.5, 0.5, 0.5]}"#;
 
 /// A lone 4 x 4 floor of material `floor` (JSON) under a point light of intensity 3 W/sr at
@@ -662,4 +665,73 @@ fn shooting_and_gauss_seidel_agree_with_point_lights() {
             s.energy
         );
     }
+}
+
+/// A refracting (ior != 1) transmissive surface that does not close up is loaded with a
+/// warning (rays would enter a medium they never leave); a closed one, a sphere, or a window
+/// of ior 1 is not. The CLI prints scene warnings on stderr (also with --quiet) and the report
+/// keeps them.
+#[test]
+fn open_refracting_surfaces_warn_and_warnings_reach_the_user() {
+    let window = |ior: f64| {
+        format!(
+            r#"{{"materials": {{"glass": {{"reflectance": [0, 0, 0], "transmission": 0.9, "ior": {ior}}},
+                "w": {{"reflectance": [0.5, 0.5, 0.5]}}, "spare": {{"reflectance": [0.1, 0.1, 0.1]}}}},
+  "surfaces": [{FLOOR_W},
+    {{"name": "window", "material": "glass", "polygon": [[0,1,0],[1,1,0],[1,1,1],[0,1,1]]}},
+    {{"name": "ball", "material": "glass", "sphere": {{"center": [0, 2, 0], "radius": 0.3}}}}]}}"#
+        )
+    };
+    let dir = common::tempdir();
+    let scene = common::load(&common::write(dir.path(), "w.json", &window(1.5)));
+    let open: Vec<&String> = scene
+        .warnings
+        .iter()
+        .filter(|w| w.contains("do not close up"))
+        .collect();
+    assert_eq!(open.len(), 1, "{:?}", scene.warnings);
+    assert!(
+        open[0].contains("`window`") && !open[0].contains("`ball`"),
+        "{}",
+        open[0]
+    );
+    let scene = common::load(&common::write(dir.path(), "w1.json", &window(1.0)));
+    assert!(!scene.warnings.iter().any(|w| w.contains("do not close up")));
+    let cube = common::closed_cube_json([0.0; 3], [0.0; 3], 0.5).replace(
+        r#""reflectance": [0, 0, 0], "emission": [0, 0, 0]"#,
+        r#""reflectance": [0, 0, 0], "transmission": 1, "ior": 1.5"#,
+    );
+    assert!(cube.contains("transmission"), "{cube}");
+    let scene = common::load(&common::write(dir.path(), "cube.json", &cube));
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+
+    // The CLI: the unused material `spare` and the open window, on stderr and in the report.
+    let path = common::write(dir.path(), "w.json", &window(1.5));
+    let out = dir.path().join("out");
+    let o = common::run_cli(&[
+        "solve",
+        path.to_str().unwrap(),
+        "--max-edge",
+        "0.5",
+        "--rays",
+        "64",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("warning:")
+            && stderr.contains("`spare`")
+            && stderr.contains("do not close up"),
+        "{stderr}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("w.report.json")).unwrap()).unwrap();
+    assert_eq!(
+        report["warnings"].as_array().map(Vec::len),
+        Some(2),
+        "{report}"
+    );
 }

@@ -54,6 +54,7 @@ pub fn report_json(scene: &Scene, solved: &Solved, timings: &Timings) -> Value {
     json!({
         "scene": scene.name,
         "source": scene.source.as_ref().map(|p| p.display().to_string()),
+        "warnings": scene.warnings,
         "units": {"length": "scene units", "radiosity": "W/m^2", "irradiance": "W/m^2", "emission": "W/m^2",
                   "power": "W (for scene units of metres; scene-unit^2 x W/m^2 otherwise)"},
         "mesh": {"patches": solved.mesh.patches.len(), "vertices": solved.mesh.vertices.len(),

@@ -380,7 +380,7 @@ pub(crate) fn parse_json_scene(
         }
     }
 
-    Ok(Scene {
+    let mut scene = Scene {
         name: file.name.unwrap_or_else(|| obj::file_stem(path)),
         materials,
         surfaces,
@@ -389,7 +389,10 @@ pub(crate) fn parse_json_scene(
         lights,
         source: None,
         warnings,
-    })
+    };
+    let optics = super::optics_warnings(path, &scene);
+    scene.warnings.extend(optics);
+    Ok(scene)
 }
 
 /// The surface of a JSON `sphere`: its tessellation ([`Sphere::tessellate`]), each face

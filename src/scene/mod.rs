@@ -356,6 +356,59 @@ fn check_material(
     Ok(())
 }
 
+/// Whether `faces` close up: every edge (by exact end points) is shared by exactly two faces.
+fn is_closed(faces: &[Polygon]) -> bool {
+    let key = |v: glam::DVec3| v.to_array().map(f64::to_bits);
+    let mut edges: std::collections::HashMap<([u64; 3], [u64; 3]), u32> =
+        std::collections::HashMap::new();
+    for f in faces {
+        let v = f.vertices();
+        for k in 0..v.len() {
+            let (a, b) = (key(v[k]), key(v[(k + 1) % v.len()]));
+            *edges
+                .entry(if a < b { (a, b) } else { (b, a) })
+                .or_default() += 1;
+        }
+    }
+    !edges.is_empty() && edges.values().all(|&n| n == 2)
+}
+
+/// Warns about refracting (`ior` other than 1) transmissive materials whose surfaces (spheres
+/// aside) do not close up together: a ray entering one never meets the back side that would
+/// let it out (see [`Optics`]).
+fn optics_warnings(path: &Path, scene: &Scene) -> Vec<String> {
+    let mut out = Vec::new();
+    for (m, material) in scene.materials.iter().enumerate() {
+        let o = &material.optics;
+        if o.transmission.is_black() || o.ior == 1.0 {
+            continue;
+        }
+        let surfaces: Vec<&Surface> = scene
+            .surfaces
+            .iter()
+            .filter(|s| s.material == m && s.sphere.is_none())
+            .collect();
+        if surfaces.is_empty() {
+            continue;
+        }
+        let faces: Vec<Polygon> = surfaces.iter().flat_map(|s| s.faces.clone()).collect();
+        if is_closed(&faces) {
+            continue;
+        }
+        let names: Vec<String> = surfaces.iter().map(|s| format!("`{}`", s.name)).collect();
+        out.push(format!(
+            "{}: material `{}` is transmissive with ior {} but its surfaces ({}) do not close up: \
+             rays refract into a medium they never leave; use ior 1 for a thin window, or a \
+             closed outward-facing surface for a solid",
+            path.display(),
+            material.name,
+            o.ior,
+            names.join(", ")
+        ));
+    }
+    out
+}
+
 /// Fails on the first surface name that occurs twice.
 fn check_unique_names(path: &Path, surfaces: &[Surface]) -> Result<(), SceneError> {
     let mut seen = std::collections::HashSet::new();
