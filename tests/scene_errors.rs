@@ -55,6 +55,32 @@ fn polygon_surface(name: &str, pts: &str) -> String {
     format!(r#"{{"name": "{name}", "material": "white", "polygon": {pts}}}"#)
 }
 
+/// A vertex beyond the ray tracer's coordinate limit (1e30) is refused naming the surface, in
+/// JSON and in OBJ; 1e29 still loads.
+#[test]
+fn coordinates_beyond_the_tracer_limit_are_errors() {
+    let big = scene_json(&polygon_surface(
+        "far",
+        "[[0,0,0],[1e31,0,0],[1e31,1e31,0],[0,1e31,0]]",
+    ));
+    let (e, msg) = load_err(&[("s.json", &big)], "s.json");
+    assert!(
+        matches!(&e, SceneError::CoordinateTooLarge { surface, .. } if surface == "far"),
+        "{e:?}"
+    );
+    assert_mentions(&msg, &["s.json", "`far`", "coordinate limit"]);
+    let ok = scene_json(&polygon_surface(
+        "far",
+        "[[0,0,0],[1e29,0,0],[1e29,1e29,0],[0,1e29,0]]",
+    ));
+    let dir = files(&[("s.json", &ok)]);
+    assert!(scene::load(&dir.path().join("s.json")).is_ok());
+    let obj = "v 0 0 0\nv 1e31 0 0\nv 0 1e31 0\ng big\nf 1 2 3\n";
+    let (e, msg) = load_err(&[("b.obj", obj)], "b.obj");
+    assert!(matches!(e, SceneError::CoordinateTooLarge { .. }), "{e:?}");
+    assert_mentions(&msg, &["b.obj", "`big`"]);
+}
+
 #[test]
 fn the_example_of_the_format_loads() {
     let text = r#"{

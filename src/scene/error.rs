@@ -186,6 +186,16 @@ pub enum SceneError {
         reason: String,
     },
 
+    /// A vertex lies beyond the ray tracer's coordinate limit (`trace::MAX_COORDINATE`), where
+    /// its rounding bounds no longer hold.
+    #[error("{}: surface `{surface}`: vertex {vertex:?} lies beyond the coordinate limit {limit:e}", path.display())]
+    CoordinateTooLarge {
+        path: PathBuf,
+        surface: String,
+        vertex: [f64; 3],
+        limit: f64,
+    },
+
     /// A surface's `sphere` is unusable (radius, centre or segments).
     #[error("{}: surface `{surface}`: sphere: {reason}", path.display())]
     InvalidSphere {

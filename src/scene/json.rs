@@ -369,6 +369,7 @@ pub(crate) fn parse_json_scene(
         surfaces.push(Surface::new(s.name, material, faces));
     }
     check_unique_names(path, &surfaces)?;
+    super::check_coordinates(path, &surfaces)?;
 
     for (i, m) in materials[..declared].iter().enumerate() {
         if !surfaces.iter().any(|s| s.material == i) {

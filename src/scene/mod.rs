@@ -409,6 +409,24 @@ fn optics_warnings(path: &Path, scene: &Scene) -> Vec<String> {
     out
 }
 
+/// Fails on the first vertex beyond the ray tracer's coordinate limit.
+fn check_coordinates(path: &Path, surfaces: &[Surface]) -> Result<(), SceneError> {
+    let limit = crate::trace::MAX_COORDINATE;
+    for s in surfaces {
+        for v in s.faces.iter().flat_map(|f| f.vertices()) {
+            if v.abs().max_element() > limit {
+                return Err(SceneError::CoordinateTooLarge {
+                    path: path.to_path_buf(),
+                    surface: s.name.clone(),
+                    vertex: v.to_array(),
+                    limit,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Fails on the first surface name that occurs twice.
 fn check_unique_names(path: &Path, surfaces: &[Surface]) -> Result<(), SceneError> {
     let mut seen = std::collections::HashSet::new();

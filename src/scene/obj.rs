@@ -131,6 +131,7 @@ pub(crate) fn load_obj_scene(path: &Path) -> Result<Scene, SceneError> {
         });
     }
     super::check_unique_names(path, &surfaces)?;
+    super::check_coordinates(path, &surfaces)?;
     Ok(Scene {
         name: file_stem(path),
         materials,
