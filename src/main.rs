@@ -535,7 +535,16 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
         &mut written,
     )?;
 
-    print_summary(&scene, &solved, &timings, &written, &report_path);
+    // Shooting without --true-residual reports its stopping quantity, the unshot fraction.
+    let unshot_only = options.solver == SolverKind::Shooting && !args.true_residual;
+    print_summary(
+        &scene,
+        &solved,
+        &timings,
+        &written,
+        &report_path,
+        unshot_only,
+    );
     println!("{render_line}");
     Ok(())
 }
@@ -781,6 +790,7 @@ fn print_summary(
     t: &pipeline::Timings,
     written: &[PathBuf],
     report: &Path,
+    unshot_only: bool,
 ) {
     let e = &solved.energy;
     let sol = &solved.solution;
@@ -812,12 +822,6 @@ fn print_summary(
             ""
         },
     );
-    // Shooting without --true-residual reports its stopping quantity, and says so in a note.
-    let unshot_only = solved.solver_name == "shooting"
-        && sol
-            .notes
-            .iter()
-            .any(|n| n.starts_with("true residual not computed"));
     let residual_kind = if unshot_only {
         "unshot fraction"
     } else {

@@ -126,7 +126,7 @@ pub(crate) fn gather(
     trace: &Tracer,
     emitters: &[Emitter],
     lights: &[PointLight],
-    sees_light: &dyn Fn(DVec3) -> bool,
+    sees_light: &dyn Fn(usize) -> bool,
     options: &RenderOptions,
     sp: &SurfacePoint,
     shading_normal: Option<DVec3>,
@@ -200,16 +200,15 @@ pub(crate) fn gather(
     }
 
     // Point lights: exact irradiance I cos / r^2 behind one shadow ray (a hard shadow; the
-    // caller's `sees_light` decides what occludes).
-    for light in lights {
+    // caller's `sees_light(index)` casts it, decides what occludes and counts the ray).
+    for (index, light) in lights.iter().enumerate() {
         let d = light.position - x;
         let r2 = d.length_squared();
         let cos = n.dot(d) / r2.sqrt();
         if cos.is_nan() || cos <= 0.0 || d.dot(geometric) <= 0.0 {
             continue;
         }
-        out.shadow_rays += 1;
-        if sees_light(light.position) {
+        if sees_light(index) {
             for (h, i) in h_direct.iter_mut().zip(light.intensity.0) {
                 *h += i * cos / r2;
             }

@@ -223,7 +223,7 @@ impl Tracer {
     pub fn visible_from(&self, origin: DVec3, target: DVec3) -> bool {
         let d = target - origin;
         let dist = d.length();
-        let eps = OFFSET_ULPS * f64::EPSILON * self.mesh.bvh().error_scale();
+        let eps = self.contact_eps();
         if dist <= 2.0 * eps {
             return true;
         }
@@ -241,7 +241,7 @@ impl Tracer {
         };
         let d = q - p;
         let dist = d.length();
-        let eps = OFFSET_ULPS * f64::EPSILON * self.mesh.bvh().error_scale();
+        let eps = self.contact_eps();
         if dist <= 2.0 * eps {
             return true;
         }
@@ -253,6 +253,12 @@ impl Tracer {
         !g.any_hit_filtered(&ray, eps, dist - eps, |x| {
             !a.contains(&x) && !b.contains(&x)
         })
+    }
+
+    /// Distance within which a hit counts as rounding-level contact with a segment's end
+    /// (as in [`TraceMesh::visible`]).
+    fn contact_eps(&self) -> f64 {
+        OFFSET_ULPS * f64::EPSILON * self.mesh.bvh().error_scale()
     }
 
     /// [`TraceMesh::offset_origin`].

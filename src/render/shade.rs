@@ -115,6 +115,34 @@ pub struct TracedSphere {
     pub surface: Option<u32>,
 }
 
+/// The shadow feelers toward the point lights from one hit, each cast at most once.
+struct Feelers {
+    seen: std::cell::RefCell<Vec<Option<bool>>>,
+}
+
+impl Feelers {
+    fn new(lights: usize) -> Feelers {
+        Feelers {
+            seen: std::cell::RefCell::new(vec![None; lights]),
+        }
+    }
+
+    /// Light `i`'s visibility, from `cast` the first time it is asked for.
+    fn get(&self, i: usize, cast: impl FnOnce() -> bool) -> bool {
+        if let Some(v) = self.seen.borrow()[i] {
+            return v;
+        }
+        let v = cast();
+        self.seen.borrow_mut()[i] = Some(v);
+        v
+    }
+
+    /// The feelers cast.
+    fn cast(&self) -> u64 {
+        self.seen.borrow().iter().filter(|v| v.is_some()).count() as u64
+    }
+}
+
 /// What a hit offers the shading: where it is, which way it faces, and its material.
 struct Shading {
     point: DVec3,
@@ -236,16 +264,19 @@ impl Renderer<'_> {
     fn shade(&self, ray: &Ray, sh: &Shading, rng: &mut Pcg32, depth: u32, weight: f64) -> Sample {
         let mut out = Sample::default();
         if sh.front {
+            // One shadow feeler per point light at this hit, shared by the gather's direct
+            // term and the highlights.
+            let feelers = Feelers::new(self.scene.lights.len());
             if let Some(sp) = &sh.diffuse {
-                out = self.diffuse(sp, sh, rng);
+                out = self.diffuse(sp, sh, rng, &feelers);
             }
             if sh.optics.has_highlight() && !self.scene.lights.is_empty() {
-                let (l, rays) = self.highlights(ray, sh);
+                let l = self.highlights(ray, sh, &feelers);
                 for (o, v) in out.radiance.iter_mut().zip(l) {
                     *o += v;
                 }
-                out.shadow_rays += rays;
             }
+            out.shadow_rays += feelers.cast();
         }
         let transmissive = !sh.optics.transmission.is_black();
         if !sh.optics.is_specular() || (!sh.front && !transmissive) || depth >= self.max_depth {
@@ -298,7 +329,13 @@ impl Renderer<'_> {
     }
 
     /// The diffuse part `L_d` by the render mode.
-    fn diffuse(&self, sp: &SurfacePoint, sh: &Shading, rng: &mut Pcg32) -> Sample {
+    fn diffuse(
+        &self,
+        sp: &SurfacePoint,
+        sh: &Shading,
+        rng: &mut Pcg32,
+        feelers: &Feelers,
+    ) -> Sample {
         match self.options.mode {
             RenderMode::Patches => Sample {
                 radiance: gouraud::flat_radiance(self.solved, sp),
@@ -316,7 +353,7 @@ impl Renderer<'_> {
                     &self.trace,
                     &self.emitters,
                     &self.scene.lights,
-                    &|light| self.sees(sh, light),
+                    &|i| self.sees_light(sh, i, feelers),
                     &self.options,
                     sp,
                     normal,
@@ -324,6 +361,11 @@ impl Renderer<'_> {
                 )
             }
         }
+    }
+
+    /// Whether the hit point of `sh` sees point light `i`, cast once per hit ([`Feelers`]).
+    fn sees_light(&self, sh: &Shading, i: usize, feelers: &Feelers) -> bool {
+        feelers.get(i, || self.sees(sh, self.scene.lights[i].position))
     }
 
     /// Whether the hit point of `sh` sees `target` (a point light): a shadow feeler against
@@ -365,11 +407,10 @@ impl Renderer<'_> {
     }
 
     /// `L_s`: every point light's highlight with its shadow feeler, and the feelers cast.
-    fn highlights(&self, ray: &Ray, sh: &Shading) -> ([f64; 3], u64) {
+    fn highlights(&self, ray: &Ray, sh: &Shading, feelers: &Feelers) -> [f64; 3] {
         let mut out = [0.0; 3];
-        let mut rays = 0;
         let v = -ray.dir;
-        for light in &self.scene.lights {
+        for (i, light) in self.scene.lights.iter().enumerate() {
             let d = light.position - sh.point;
             let r2 = d.length_squared();
             if r2 == 0.0 {
@@ -387,8 +428,7 @@ impl Renderer<'_> {
             if lobe <= 0.0 {
                 continue;
             }
-            rays += 1;
-            if !self.sees(sh, light.position) {
+            if !self.sees_light(sh, i, feelers) {
                 continue;
             }
             for ((o, ks), i) in out
@@ -399,7 +439,7 @@ impl Renderer<'_> {
                 *o += ks * lobe * i * cos / r2;
             }
         }
-        (out, rays)
+        out
     }
 }
 
