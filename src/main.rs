@@ -838,13 +838,13 @@ fn print_summary(
             " (NOT converged: stopped at the cap)"
         }
     );
-    let fmt3 = |v: [f64; 3]| format!("[{:.6e}, {:.6e}, {:.6e}]", v[0], v[1], v[2]);
+    let fmt3 = |v: radiosity::color::Rgb| format!("[{:.6e}, {:.6e}, {:.6e}]", v[0], v[1], v[2]);
     println!("power emitted  {} W", fmt3(e.emitted));
     if let Some(d) = &solved.direct {
         println!(
             "point lights   {} W arriving on patch fronts (of {} W radiated; {} shadow rays)",
-            fmt3(d.incident),
-            fmt3(d.radiated),
+            fmt3(d.incident.into()),
+            fmt3(d.radiated.into()),
             d.shadow_rays
         );
     }

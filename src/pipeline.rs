@@ -1,19 +1,31 @@
-//! The pipeline: scene → mesh → BVH → form factors → solve → per-vertex radiosity.
+//! The pipeline: scene → mesh → BVH → form factors → first shot → solve → per-vertex radiosity.
 //!
-//! Each stage is one call; [`solve_scene`] strings them together and times them. The binary and
-//! the tests drive the same function, so what the tests check is what users run.
+//! Each stage is one small function taking and returning plain data:
+//!
+//! | stage | function | gives |
+//! |---|---|---|
+//! | mesh | [`mesh_stage`] | [`Meshed`]: the mesh, per-patch reflectance, emission, area |
+//! | trace | [`TraceMesh::new`] | the BVH over the patch triangles |
+//! | transport | [`form_factor::make_method`], [`transport_stage`] | [`Transport`]: F held as the solver wants it ([`Factors`]) |
+//! | first shot | [`first_shot_stage`] | [`FirstShot`]: the point lights' direct light and the source term |
+//! | solve | [`solve_stage`] | [`Solution`] |
+//! | post-process | [`post_process`] | [`Solved`]: irradiance, energy balance, errors, vertex values |
+//!
+//! [`solve_scene`] strings them together and times them; `viewfactors`, `study` and `bench`
+//! call the same stages. The pipeline never asks which method or solver it runs: methods state
+//! their own error model and summary ([`FormFactorMethod`]), solvers their storage
+//! ([`Solver::storage`]) and power bookkeeping ([`Solution::power`]).
 
 use std::time::Instant;
 
 use meshing::{Mesh, MeshOptions, SurfaceFaces};
 use solvers::{
-    DenseMatrix, FormFactorOperator, Observer, Problem, ShootingSolver, Solution, Solver,
-    SolverKind, SolverOptions,
+    CsrOperator, DenseMatrix, FormFactorRows, Observer, Problem, Solution, Solver, SolverKind,
+    SolverOptions, Storage,
 };
 
-use crate::form_factor::{
-    self, FormFactorKind, FormFactorMethod, FormFactorParams, OnDemandRows, RowEstimate,
-};
+use crate::color::Rgb;
+use crate::form_factor::{self, FormFactorMethod, FormFactorParams, OnDemandRows, RowEstimate};
 use crate::scene::Scene;
 use crate::trace::TraceMesh;
 
@@ -105,6 +117,7 @@ pub struct Timings {
 #[derive(Clone, Debug, PartialEq)]
 pub struct FormFactorSummary {
     pub method: &'static str,
+    /// Rays cast per patch, for methods that count rays.
     pub rays_per_patch: Option<usize>,
     /// Largest per-entry error estimate over all rows (see [`RowEstimate::error`]).
     pub max_entry_error: f64,
@@ -112,7 +125,7 @@ pub struct FormFactorSummary {
     pub row_sum_min: Option<f64>,
     pub row_sum_mean: Option<f64>,
     pub row_sum_max: Option<f64>,
-    /// Monte Carlo: whether entries toward emitters came from the exact kernel.
+    /// Whether entries toward emitters came from the exact kernel (Monte Carlo's option).
     pub exact_emitters: bool,
     /// "dense", "sparse (...)" with its drop threshold and what was dropped, or "on-demand".
     pub storage: String,
@@ -124,23 +137,23 @@ pub struct FormFactorSummary {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyBalance {
     /// `sum_i A_i E_i`.
-    pub emitted: [f64; 3],
+    pub emitted: Rgb,
     /// `sum_i A_i (1 - rho_i) H_i`, with H the irradiance the solution satisfies.
-    pub absorbed: [f64; 3],
+    pub absorbed: Rgb,
     /// `sum_i A_i B_i (1 - sum_j F_ij)`: power that leaves the scene or hits back sides.
-    pub escaped: [f64; 3],
+    pub escaped: Rgb,
     /// `sum_i A_i rho_i H_i`.
-    pub reflected: [f64; 3],
-    /// Power not yet shot (progressive shooting stopped at its tolerance); 0 for other solvers.
-    pub unshot: [f64; 3],
+    pub reflected: Rgb,
+    /// Power not yet passed on (progressive shooting stopped at its tolerance); 0 otherwise.
+    pub unshot: Rgb,
     /// `sum_i A_i H_pt_i`: point-light power arriving on patch fronts (the first shot), W.
-    pub point_lights: [f64; 3],
+    pub point_lights: Rgb,
 }
 
 impl EnergyBalance {
     /// The power put into the scene: `emitted + point_lights`.
-    pub fn input(&self) -> [f64; 3] {
-        std::array::from_fn(|c| self.emitted[c] + self.point_lights[c])
+    pub fn input(&self) -> Rgb {
+        self.emitted + self.point_lights
     }
 
     /// `|input - absorbed - escaped - unshot| / input`, the largest over channels with input
@@ -159,16 +172,17 @@ pub struct Solved {
     pub mesh: Mesh,
     pub max_edge: f64,
     /// Per patch: reflectance, emission, radiosity B and irradiance H (W/m²).
-    pub reflectance: Vec<[f64; 3]>,
-    pub emission: Vec<[f64; 3]>,
-    pub radiosity: Vec<[f64; 3]>,
-    pub irradiance: Vec<[f64; 3]>,
-    /// Monte Carlo standard error of each patch's radiosity (first order: the gather's sampling
-    /// error `rho_i sqrt((sum_j F_ij B_j² - H_i²) / N)`), when the factors are Monte Carlo.
-    pub radiosity_std_error: Option<Vec<[f64; 3]>>,
+    pub reflectance: Vec<Rgb>,
+    pub emission: Vec<Rgb>,
+    pub radiosity: Vec<Rgb>,
+    pub irradiance: Vec<Rgb>,
+    /// Standard error of each patch's radiosity from the method's own error model
+    /// ([`FormFactorMethod::radiosity_std_error`]: Monte Carlo's gather sampling error
+    /// `rho_i sqrt((sum_j F_ij B_j² - H_i²) / N)`), when the method samples and F is stored.
+    pub radiosity_std_error: Option<Vec<Rgb>>,
     /// Per mesh vertex: area-weighted averages of the patches around it.
-    pub vertex_radiosity: Vec<[f64; 3]>,
-    pub vertex_irradiance: Vec<[f64; 3]>,
+    pub vertex_radiosity: Vec<Rgb>,
+    pub vertex_irradiance: Vec<Rgb>,
     /// The point lights' first shot (None without lights); `irradiance` includes it.
     pub direct: Option<crate::light::DirectLight>,
     pub form_factors: FormFactorSummary,
@@ -245,14 +259,21 @@ pub fn default_max_edge(scene: &Scene) -> f64 {
 }
 
 /// Per-patch reflectance and emission from the scene's materials.
-pub fn patch_materials(scene: &Scene, mesh: &Mesh) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+pub fn patch_materials(scene: &Scene, mesh: &Mesh) -> (Vec<Rgb>, Vec<Rgb>) {
     mesh.patches
         .iter()
         .map(|p| {
             let m = scene.material_of(p.surface.0 as usize);
-            (m.reflectance.0, m.emission.0)
+            (m.reflectance, m.emission)
         })
         .unzip()
+}
+
+/// The patches that emit (any channel > 0), in patch order.
+pub fn emitting_patches(emission: &[Rgb]) -> Vec<u32> {
+    (0..emission.len() as u32)
+        .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
+        .collect()
 }
 
 /// Bytes of available memory (MemAvailable on Linux), if known.
@@ -289,6 +310,246 @@ pub fn check_dense_budget(n: usize, budget: u64) -> Result<(), PipelineError> {
     Ok(())
 }
 
+/// The mesh stage's output: the mesh and the per-patch data of the linear system.
+pub struct Meshed {
+    pub mesh: Mesh,
+    /// The longest patch edge the mesh was made with, scene units.
+    pub max_edge: f64,
+    /// Per patch, from the scene's materials.
+    pub reflectance: Vec<Rgb>,
+    pub emission: Vec<Rgb>,
+    /// Patch areas, scene units².
+    pub area: Vec<f64>,
+}
+
+impl Meshed {
+    /// Per-patch data of `mesh` (made from `scene`'s surfaces) at `max_edge`.
+    ///
+    /// # Errors
+    /// [`PipelineError::Empty`] when the mesh has no patches.
+    pub fn new(scene: &Scene, mesh: Mesh, max_edge: f64) -> Result<Meshed, PipelineError> {
+        if mesh.patches.is_empty() {
+            return Err(PipelineError::Empty {
+                scene: scene.name.clone(),
+            });
+        }
+        let (reflectance, emission) = patch_materials(scene, &mesh);
+        let area = mesh.patches.iter().map(|p| p.area).collect();
+        Ok(Meshed {
+            mesh,
+            max_edge,
+            reflectance,
+            emission,
+            area,
+        })
+    }
+
+    /// The number of patches.
+    pub fn len(&self) -> usize {
+        self.area.len()
+    }
+
+    /// Whether there are no patches (never, for a [`Meshed`] built by [`Meshed::new`]).
+    pub fn is_empty(&self) -> bool {
+        self.area.is_empty()
+    }
+}
+
+/// Meshes the scene at the options' `max_edge` (see [`mesh_scene`]).
+///
+/// # Errors
+/// As [`mesh_scene`], and [`PipelineError::Empty`] for a scene without patches.
+pub fn mesh_stage(scene: &Scene, options: &SolveOptions) -> Result<Meshed, PipelineError> {
+    let (mesh, max_edge) = mesh_scene(scene, options)?;
+    Meshed::new(scene, mesh, max_edge)
+}
+
+/// F as held for the solve.
+pub enum Factors<'m> {
+    /// The dense n x n matrix.
+    Dense(DenseMatrix),
+    /// CSR with entries below `threshold` dropped (`--sparse-threshold`).
+    Sparse { csr: CsrOperator, threshold: f64 },
+    /// Rows computed by the method when asked (O(n) memory).
+    OnDemand(OnDemandRows<'m>),
+}
+
+impl Factors<'_> {
+    /// Row access to F, whichever way it is held.
+    pub fn rows(&self) -> &dyn FormFactorRows {
+        match self {
+            Factors::Dense(m) => m,
+            Factors::Sparse { csr, .. } => csr,
+            Factors::OnDemand(rows) => rows,
+        }
+    }
+
+    /// "dense", "sparse (...)" with its threshold and what it dropped, or "on-demand".
+    pub fn description(&self) -> String {
+        match self {
+            Factors::Dense(_) => "dense".to_string(),
+            Factors::Sparse { csr, threshold } => format!(
+                "sparse (drop threshold {threshold:e}: {} entries kept, {} dropped, largest dropped row mass {:.3e})",
+                csr.nnz(),
+                csr.dropped(),
+                csr.max_dropped_row_mass()
+            ),
+            Factors::OnDemand(_) => "on-demand".to_string(),
+        }
+    }
+
+    /// Bytes the stored factors hold (0 for rows on demand).
+    pub fn bytes(&self) -> u64 {
+        match self {
+            Factors::Dense(m) => m.bytes() as u64,
+            Factors::Sparse { csr, .. } => csr.bytes() as u64,
+            Factors::OnDemand(_) => 0,
+        }
+    }
+}
+
+/// `Factors` is F itself to the solvers: every call goes to the matrix or method it holds.
+impl FormFactorRows for Factors<'_> {
+    fn len(&self) -> usize {
+        self.rows().len()
+    }
+
+    fn row_into(&self, i: usize, out: &mut [f64]) {
+        self.rows().row_into(i, out)
+    }
+
+    fn as_dense(&self) -> Option<&DenseMatrix> {
+        self.rows().as_dense()
+    }
+
+    fn is_stored(&self) -> bool {
+        self.rows().is_stored()
+    }
+
+    fn diagonal(&self, i: usize) -> f64 {
+        self.rows().diagonal(i)
+    }
+
+    fn gather(&self, i: usize, x: &[Rgb]) -> Rgb {
+        self.rows().gather(i, x)
+    }
+}
+
+/// The transport stage's output: F and what the method said about each stored row.
+pub struct Transport<'m> {
+    pub factors: Factors<'m>,
+    /// Per-row estimates, when the rows were computed into a dense matrix (empty otherwise).
+    pub estimates: Vec<RowEstimate>,
+}
+
+/// Computes F with `method`, held as `storage` asks: rows on demand, or stored (CSR when
+/// `options.sparse_threshold` is set, else a dense matrix checked against the memory budget).
+///
+/// # Errors
+/// [`PipelineError::OverBudget`] before a dense matrix that does not fit is allocated.
+pub fn transport_stage<'m>(
+    method: &'m dyn FormFactorMethod,
+    storage: Storage,
+    options: &SolveOptions,
+    progress: &dyn Progress,
+) -> Result<Transport<'m>, PipelineError> {
+    let n = method.len();
+    let transport = match (storage, options.sparse_threshold) {
+        (Storage::OnDemand, _) => Transport {
+            factors: Factors::OnDemand(OnDemandRows::new(method)),
+            estimates: Vec::new(),
+        },
+        (Storage::Stored, Some(threshold)) => {
+            progress.begin("form factors (sparse rows)", n as u64);
+            let done = std::sync::atomic::AtomicUsize::new(0);
+            let csr = CsrOperator::from_rows(n, threshold, &|i, out| {
+                method.row(i, out);
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if d % 64 == 0 {
+                    progress.update(d as u64);
+                }
+            });
+            progress.end();
+            Transport {
+                factors: Factors::Sparse { csr, threshold },
+                estimates: Vec::new(),
+            }
+        }
+        (Storage::Stored, None) => {
+            check_dense_budget(n, memory_budget(options))?;
+            progress.begin("form factors", n as u64);
+            let (m, estimates) = form_factor::compute_dense(method, &|d| progress.update(d as u64));
+            progress.end();
+            Transport {
+                factors: Factors::Dense(m),
+                estimates,
+            }
+        }
+    };
+    Ok(transport)
+}
+
+/// The first-shot stage's output: the point lights' direct light and the source term of the
+/// solve, `E + rho H_pt`.
+pub struct FirstShot {
+    /// None without point lights.
+    pub direct: Option<crate::light::DirectLight>,
+    pub source: Vec<Rgb>,
+}
+
+/// Point lights: their direct irradiance, reflected once, joins the emission as the source
+/// term of the solve (the first shot; see [`crate::light`]).
+pub fn first_shot_stage(
+    scene: &Scene,
+    meshed: &Meshed,
+    trace: &TraceMesh,
+    options: &SolveOptions,
+) -> FirstShot {
+    let direct = (!scene.lights.is_empty()).then(|| {
+        crate::light::direct_irradiance(
+            &meshed.mesh,
+            trace,
+            &scene.lights,
+            options.light_samples,
+            options.form_factor.seed,
+        )
+    });
+    let source = match &direct {
+        None => meshed.emission.clone(),
+        Some(d) => (0..meshed.len())
+            .map(|i| {
+                Rgb::from_fn(|c| {
+                    meshed.emission[i][c] + meshed.reflectance[i][c] * d.irradiance[i][c]
+                })
+            })
+            .collect(),
+    };
+    FirstShot { direct, source }
+}
+
+/// Runs `solver` on `problem`, showing progress in decades of the residual.
+///
+/// # Errors
+/// [`PipelineError::Solve`] for singular or non-finite systems and divergence.
+pub fn solve_stage(
+    problem: &Problem<'_>,
+    solver: &dyn Solver,
+    tolerance: f64,
+    progress: &dyn Progress,
+) -> Result<Solution, PipelineError> {
+    let mut observer = ProgressObserver {
+        progress,
+        tolerance,
+    };
+    progress.begin(
+        &format!("solving with {} (decades of residual)", solver.name()),
+        1000,
+    );
+    let solution = solver.solve_observed(problem, &mut observer);
+    progress.end();
+    Ok(solution?)
+}
+
 /// Solves a loaded scene end to end.
 ///
 /// # Errors
@@ -300,193 +561,131 @@ pub fn solve_scene(
 ) -> Result<Solved, PipelineError> {
     let t_all = Instant::now();
     let mut timings = Timings::default();
-
     let t = Instant::now();
-    let (mesh, max_edge) = mesh_scene(scene, options)?;
+    let meshed = mesh_stage(scene, options)?;
     timings.mesh = t.elapsed().as_secs_f64();
-    let n = mesh.patches.len();
-    if n == 0 {
-        return Err(PipelineError::Empty {
-            scene: scene.name.clone(),
-        });
-    }
-    let (reflectance, emission) = patch_materials(scene, &mesh);
-    let area: Vec<f64> = mesh.patches.iter().map(|p| p.area).collect();
 
     let t = Instant::now();
-    let trace = TraceMesh::new(&mesh);
-    let emitters: Vec<u32> = (0..n as u32)
-        .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
-        .collect();
-    let method = form_factor::make_method(&options.form_factor, &mesh, &trace, &emitters)?;
-    let on_demand = options.solver == SolverKind::Shooting;
-    let (stored, estimates) = if on_demand {
-        (None, Vec::new())
-    } else if let Some(threshold) = options.sparse_threshold {
-        progress.begin("form factors (sparse rows)", n as u64);
-        let done = std::sync::atomic::AtomicUsize::new(0);
-        let csr = solvers::CsrOperator::from_rows(n, threshold, &|i, out| {
-            method.row(i, out);
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if d % 64 == 0 {
-                progress.update(d as u64);
-            }
-        });
-        progress.end();
-        (Some(Stored::Sparse { csr, threshold }), Vec::new())
-    } else {
-        check_dense_budget(n, memory_budget(options))?;
-        progress.begin("form factors", n as u64);
-        let (m, e) = form_factor::compute_dense(method.as_ref(), &|d| progress.update(d as u64));
-        progress.end();
-        (Some(Stored::Dense(m)), e)
-    };
+    let trace = TraceMesh::new(&meshed.mesh);
+    let emitters = emitting_patches(&meshed.emission);
+    let method = form_factor::make_method(&options.form_factor, &meshed.mesh, &trace, &emitters)?;
+    let solver = options.solver.build(&options.solver_options);
+    let transport = transport_stage(method.as_ref(), solver.storage(), options, progress)?;
     timings.form_factors = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let rows = OnDemandRows::new(method.as_ref());
-    let operator: &dyn FormFactorOperator = match &stored {
-        Some(Stored::Dense(m)) => m,
-        Some(Stored::Sparse { csr, .. }) => csr,
-        None => &rows,
-    };
-    // Point lights: their direct irradiance, reflected once, joins the emission as the source
-    // term of the solve (the first shot).
-    let direct = (!scene.lights.is_empty()).then(|| {
-        crate::light::direct_irradiance(
-            &mesh,
-            &trace,
-            &scene.lights,
-            options.light_samples,
-            options.form_factor.seed,
-        )
-    });
-    let source: Vec<[f64; 3]> = match &direct {
-        None => emission.clone(),
-        Some(d) => (0..n)
-            .map(|i| {
-                std::array::from_fn(|c| emission[i][c] + reflectance[i][c] * d.irradiance[i][c])
-            })
-            .collect(),
-    };
-    let problem = Problem::new(operator, &reflectance, &source, &area)?;
+    let shot = first_shot_stage(scene, &meshed, &trace, options);
+    let factors = &transport.factors;
+    let problem = Problem::new(factors, &meshed.reflectance, &shot.source, &meshed.area)?;
     let tolerance = options.solver_options.tolerance;
-    let mut observer = ProgressObserver {
-        progress,
-        tolerance,
-    };
-    let (solution, solver_name, shooting) = if on_demand {
-        progress.begin("shooting (decades of unshot power)", 1000);
-        let shooter = ShootingSolver {
-            tolerance,
-            max_shots: options.solver_options.max_shots,
-            cache_bytes: options.solver_options.cache_bytes,
-            overshoot: options.solver_options.overshoot,
-            // The true residual costs one more pass over every row (computed again on
-            // demand); without it the unshot fraction, the stopping rule, is reported as such.
-            true_residual: options.solver_options.true_residual,
-        };
-        let (s, r) = shooter.solve_with_report(&problem, &mut observer)?;
-        (s, shooter.name(), Some(r))
-    } else {
-        progress.begin("solving (decades of residual)", 1000);
-        let solver = options.solver.build(&options.solver_options);
-        (
-            solver.solve_observed(&problem, &mut observer)?,
-            options.solver.name(),
-            None,
-        )
-    };
-    progress.end();
+    let solution = solve_stage(&problem, solver.as_ref(), tolerance, progress)?;
     timings.solve = t.elapsed().as_secs_f64();
 
-    let radiosity = solution.radiosity.clone();
-    let (mut irradiance, mut energy, row_sums) = match (&stored, &shooting) {
-        (Some(_), _) => {
-            let (h, sums) = gather_irradiance(operator, &radiosity);
-            let e = energy_balance(&area, &reflectance, &emission, &radiosity, &h, &sums);
-            (h, e, Some(sums))
-        }
-        (None, Some(report)) => {
-            // The shooter saw the source E + rho H_pt as its emission: its irradiance is the
-            // gathered part alone, and its "emitted" power includes the reflected first shot.
-            let h = shooting_irradiance(operator, &radiosity, &reflectance, &source);
+    let post = post_process(&meshed, method.as_ref(), &transport, &shot, &solution);
+    // F and the method borrow the mesh, which the result takes.
+    drop(transport);
+    drop(method);
+    timings.total = t_all.elapsed().as_secs_f64();
+    Ok(Solved {
+        radiosity: solution.radiosity.clone(),
+        irradiance: post.irradiance,
+        radiosity_std_error: post.radiosity_std_error,
+        vertex_radiosity: meshed.mesh.vertex_average(&solution.radiosity),
+        vertex_irradiance: post.vertex_irradiance,
+        direct: shot.direct,
+        form_factors: post.form_factors,
+        solver_name: solver.name(),
+        energy: post.energy,
+        solution,
+        timings,
+        mesh: meshed.mesh,
+        max_edge: meshed.max_edge,
+        reflectance: meshed.reflectance,
+        emission: meshed.emission,
+    })
+}
+
+/// What post-processing derives from a solution.
+pub struct PostProcessed {
+    /// `H = F B + H_pt`, W/m².
+    pub irradiance: Vec<Rgb>,
+    pub vertex_irradiance: Vec<Rgb>,
+    pub radiosity_std_error: Option<Vec<Rgb>>,
+    pub energy: EnergyBalance,
+    pub form_factors: FormFactorSummary,
+}
+
+/// Irradiance, energy balance, the method's error model and the form-factor summary of a
+/// solution.
+pub fn post_process(
+    meshed: &Meshed,
+    method: &dyn FormFactorMethod,
+    transport: &Transport<'_>,
+    shot: &FirstShot,
+    solution: &Solution,
+) -> PostProcessed {
+    let rows = transport.factors.rows();
+    let b = &solution.radiosity;
+    let (mut irradiance, mut energy, row_sums) = match solution.power {
+        // Rows on demand are expensive: use the solver's own bookkeeping when it kept one.
+        Some(power) if !rows.is_stored() => {
+            let h = implied_irradiance(rows, b, &meshed.reflectance, &shot.source);
             let e = EnergyBalance {
-                emitted: std::array::from_fn(|c| (0..n).map(|i| area[i] * emission[i][c]).sum()),
-                absorbed: report.absorbed,
-                escaped: report.escaped,
-                reflected: std::array::from_fn(|c| {
-                    (0..n).map(|i| area[i] * reflectance[i][c] * h[i][c]).sum()
-                }),
-                unshot: report.unshot,
-                point_lights: [0.0; 3],
+                emitted: total_power(&meshed.area, &meshed.emission, |_| Rgb::splat(1.0)),
+                absorbed: power.absorbed,
+                escaped: power.escaped,
+                reflected: total_power(&meshed.area, &h, |i| meshed.reflectance[i]),
+                unshot: power.unshot,
+                point_lights: Rgb::ZERO,
             };
             (h, e, None)
         }
-        (None, None) => unreachable!("rows on demand are used only by shooting"),
-    };
-    if let Some(d) = &direct {
-        // H = F B + H_pt; the first shot's power arrives, a (1 - rho) share is absorbed at once
-        // and the rest is reflected (already inside B).
-        for i in 0..n {
-            for c in 0..3 {
-                let h = d.irradiance[i][c];
-                irradiance[i][c] += h;
-                energy.absorbed[c] += area[i] * (1.0 - reflectance[i][c]) * h;
-                energy.reflected[c] += area[i] * reflectance[i][c] * h;
-            }
+        _ => {
+            let (h, sums) = gather_irradiance(rows, b);
+            let e = energy_balance(meshed, b, &h, &sums);
+            (h, e, Some(sums))
         }
-        energy.point_lights = d.incident;
+    };
+    if let Some(d) = &shot.direct {
+        add_first_shot(meshed, d, &mut irradiance, &mut energy);
     }
-    let radiosity_std_error = match (&stored, options.form_factor.kind) {
-        (Some(_), FormFactorKind::MonteCarlo) => {
-            let mut exact = vec![false; n];
-            if options.form_factor.exact_emitters
-                && emitters.len() <= form_factor::MAX_EXACT_EMITTERS
-            {
-                for &e in &emitters {
-                    exact[e as usize] = true;
-                }
-            }
-            Some(monte_carlo_std_error(
-                operator,
-                &radiosity,
-                &reflectance,
-                &exact,
-                options.form_factor.rays_per_patch,
-            ))
-        }
-        _ => None,
+    let radiosity_std_error = if rows.is_stored() {
+        method.radiosity_std_error(rows, b, &meshed.reflectance)
+    } else {
+        None
     };
-    let vertex_radiosity = mesh.vertex_average(&radiosity);
-    let vertex_irradiance = mesh.vertex_average(&irradiance);
-    let form_factors = summarize(
-        emitters.len(),
-        method.as_ref(),
-        &estimates,
-        row_sums.as_deref(),
-        stored.as_ref(),
-        options,
-    );
-    timings.total = t_all.elapsed().as_secs_f64();
-    drop(method);
-    Ok(Solved {
-        mesh,
-        max_edge,
-        reflectance,
-        emission,
-        radiosity,
+    PostProcessed {
+        vertex_irradiance: meshed.mesh.vertex_average(&irradiance),
         irradiance,
         radiosity_std_error,
-        vertex_radiosity,
-        vertex_irradiance,
-        direct,
-        form_factors,
-        solver_name,
-        solution,
         energy,
-        timings,
-    })
+        form_factors: summarize(method, transport, row_sums.as_deref()),
+    }
+}
+
+/// `H = F B + H_pt`: the first shot's power arrives, a `(1 - rho)` share is absorbed at once
+/// and the rest is reflected (already inside B).
+fn add_first_shot(
+    meshed: &Meshed,
+    direct: &crate::light::DirectLight,
+    irradiance: &mut [Rgb],
+    energy: &mut EnergyBalance,
+) {
+    for i in 0..meshed.len() {
+        let (a, rho) = (meshed.area[i], meshed.reflectance[i]);
+        for c in 0..3 {
+            let h = direct.irradiance[i][c];
+            irradiance[i][c] += h;
+            energy.absorbed[c] += a * (1.0 - rho[c]) * h;
+            energy.reflected[c] += a * rho[c] * h;
+        }
+    }
+    energy.point_lights = Rgb::from(direct.incident);
+}
+
+/// `sum_i A_i w_i x_i` per channel, in patch order.
+fn total_power(area: &[f64], x: &[Rgb], w: impl Fn(usize) -> Rgb) -> Rgb {
+    Rgb::from_fn(|c| (0..area.len()).map(|i| area[i] * w(i)[c] * x[i][c]).sum())
 }
 
 struct ProgressObserver<'a> {
@@ -508,61 +707,40 @@ impl Observer for ProgressObserver<'_> {
     }
 }
 
-/// The stored form-factor matrix.
-enum Stored {
-    Dense(DenseMatrix),
-    /// Entries below `threshold` dropped (`--sparse-threshold`).
-    Sparse {
-        csr: solvers::CsrOperator,
-        threshold: f64,
-    },
-}
-
 /// `H_i = sum_j F_ij B_j` and the row sums of F.
-fn gather_irradiance(op: &dyn FormFactorOperator, b: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<f64>) {
+fn gather_irradiance(rows: &dyn FormFactorRows, b: &[Rgb]) -> (Vec<Rgb>, Vec<f64>) {
     use rayon::prelude::*;
     (0..b.len())
         .into_par_iter()
-        .map(|i| match op.as_dense() {
+        .map(|i| match rows.as_dense() {
             Some(m) => (m.gather(i, b), m.row(i).iter().sum::<f64>()),
             None => {
                 let mut row = vec![0.0; b.len()];
-                op.row_into(i, &mut row);
-                (op.gather(i, b), row.iter().sum::<f64>())
+                rows.row_into(i, &mut row);
+                (rows.gather(i, b), row.iter().sum::<f64>())
             }
         })
         .unzip()
 }
 
-/// Irradiance of a shooting solution: `(B_i - E_i) / rho_i` where `rho_i > 0` (the irradiance
-/// the solved system implies), and the gather `sum_j F_ij B_j` from the patch's row for
-/// channels with `rho_i = 0`, where B carries no trace of it.
-fn shooting_irradiance(
-    op: &dyn FormFactorOperator,
-    b: &[[f64; 3]],
-    rho: &[[f64; 3]],
-    e: &[[f64; 3]],
-) -> Vec<[f64; 3]> {
+/// Irradiance implied by a solution of `B = S + rho H`: `(B_i - S_i) / rho_i` where
+/// `rho_i > 0`, and the gather `sum_j F_ij B_j` from the patch's row for channels with
+/// `rho_i = 0`, where B carries no trace of it.
+fn implied_irradiance(rows: &dyn FormFactorRows, b: &[Rgb], rho: &[Rgb], s: &[Rgb]) -> Vec<Rgb> {
     use rayon::prelude::*;
     (0..b.len())
         .into_par_iter()
         .map_init(Vec::new, |row, i| {
-            let mut h = [0.0; 3];
+            let mut h = Rgb::ZERO;
             let mut gather = None;
             for c in 0..3 {
                 if rho[i][c] > 0.0 {
-                    h[c] = ((b[i][c] - e[i][c]) / rho[i][c]).max(0.0);
+                    h[c] = ((b[i][c] - s[i][c]) / rho[i][c]).max(0.0);
                 } else {
                     let g = gather.get_or_insert_with(|| {
                         row.resize(b.len(), 0.0);
-                        op.row_into(i, row);
-                        let mut acc = [0.0; 3];
-                        for (f, bj) in row.iter().zip(b) {
-                            for k in 0..3 {
-                                acc[k] += f * bj[k];
-                            }
-                        }
-                        acc
+                        rows.row_into(i, row);
+                        solvers::dot_row(row, b)
                     });
                     h[c] = g[c];
                 }
@@ -572,55 +750,8 @@ fn shooting_irradiance(
         .collect()
 }
 
-/// First-order standard error of each patch's radiosity from the Monte Carlo gather: per ray
-/// the gathered value is `B_j` with probability `F_ij`, so `Var = sum_j F_ij B_j^2 - H^2` over
-/// the ray-counted entries (`exact[j]` marks entries computed by the exact kernel, which carry
-/// no sampling noise of the rays), and `se(B_i) = rho_i sqrt(Var / N)`.
-fn monte_carlo_std_error(
-    op: &dyn FormFactorOperator,
-    b: &[[f64; 3]],
-    rho: &[[f64; 3]],
-    exact: &[bool],
-    rays: usize,
-) -> Vec<[f64; 3]> {
-    use rayon::prelude::*;
-    (0..b.len())
-        .into_par_iter()
-        .map_init(Vec::new, |buffer, i| {
-            let row: &[f64] = match op.as_dense() {
-                Some(m) => m.row(i),
-                None => {
-                    buffer.resize(b.len(), 0.0);
-                    op.row_into(i, buffer);
-                    buffer
-                }
-            };
-            let mut first = [0.0; 3];
-            let mut second = [0.0; 3];
-            for (j, (f, bj)) in row.iter().zip(b).enumerate() {
-                if *f == 0.0 || exact.get(j).copied().unwrap_or(false) {
-                    continue;
-                }
-                for c in 0..3 {
-                    first[c] += f * bj[c];
-                    second[c] += f * bj[c] * bj[c];
-                }
-            }
-            std::array::from_fn(|c| {
-                rho[i][c] * ((second[c] - first[c] * first[c]).max(0.0) / rays as f64).sqrt()
-            })
-        })
-        .collect()
-}
-
-fn energy_balance(
-    area: &[f64],
-    rho: &[[f64; 3]],
-    e: &[[f64; 3]],
-    b: &[[f64; 3]],
-    h: &[[f64; 3]],
-    row_sums: &[f64],
-) -> EnergyBalance {
+fn energy_balance(meshed: &Meshed, b: &[Rgb], h: &[Rgb], row_sums: &[f64]) -> EnergyBalance {
+    let (area, rho, e) = (&meshed.area, &meshed.reflectance, &meshed.emission);
     let mut out = EnergyBalance::default();
     for i in 0..area.len() {
         for c in 0..3 {
@@ -634,40 +765,24 @@ fn energy_balance(
 }
 
 fn summarize(
-    emitters: usize,
     method: &dyn FormFactorMethod,
-    estimates: &[RowEstimate],
+    transport: &Transport<'_>,
     row_sums: Option<&[f64]>,
-    stored: Option<&Stored>,
-    options: &SolveOptions,
 ) -> FormFactorSummary {
-    let sums = row_sums.unwrap_or(&[]);
-    let n = sums.len().max(1) as f64;
+    let n = row_sums.map_or(1, |s| s.len().max(1)) as f64;
     FormFactorSummary {
         method: method.name(),
-        rays_per_patch: (options.form_factor.kind == FormFactorKind::MonteCarlo)
-            .then_some(options.form_factor.rays_per_patch),
-        max_entry_error: estimates.iter().map(|e| e.error).fold(0.0, f64::max),
+        rays_per_patch: method.rays_per_patch(),
+        max_entry_error: transport
+            .estimates
+            .iter()
+            .map(|e| e.error)
+            .fold(0.0, f64::max),
         row_sum_min: row_sums.map(|s| s.iter().copied().fold(f64::INFINITY, f64::min)),
         row_sum_mean: row_sums.map(|s| s.iter().sum::<f64>() / n),
         row_sum_max: row_sums.map(|s| s.iter().copied().fold(0.0, f64::max)),
-        exact_emitters: options.form_factor.kind == FormFactorKind::MonteCarlo
-            && options.form_factor.exact_emitters
-            && emitters <= form_factor::MAX_EXACT_EMITTERS,
-        storage: match stored {
-            Some(Stored::Dense(_)) => "dense".to_string(),
-            Some(Stored::Sparse { csr, threshold }) => format!(
-                "sparse (drop threshold {threshold:e}: {} entries kept, {} dropped, largest dropped row mass {:.3e})",
-                csr.nnz(),
-                csr.dropped(),
-                csr.max_dropped_row_mass()
-            ),
-            None => "on-demand".to_string(),
-        },
-        bytes: match stored {
-            Some(Stored::Dense(m)) => m.bytes() as u64,
-            Some(Stored::Sparse { csr, .. }) => csr.bytes() as u64,
-            None => 0,
-        },
+        exact_emitters: method.exact_emitter_entries(),
+        storage: transport.factors.description(),
+        bytes: transport.factors.bytes(),
     }
 }

@@ -6,6 +6,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use glam::DVec3;
+use radiosity::color::Rgb;
 use radiosity::export::{write_exports, ExportFormat, VertexExport};
 use radiosity::meshing::{Mesh, Patch, SurfaceId};
 
@@ -84,15 +85,15 @@ fn grid_mesh(n: u32) -> Mesh {
 
 /// Arbitrary but varied values: some saturate at exposure 0.7, some fall in the linear sRGB
 /// segment, one channel is exactly 0.
-fn values(n: usize, seed: f64) -> Vec<[f64; 3]> {
+fn values(n: usize, seed: f64) -> Vec<Rgb> {
     (0..n)
         .map(|i| {
             let x = i as f64 + seed;
-            [
+            Rgb::new(
                 0.05 + 0.37 * x,
                 (2.0 - 0.1 * x).abs() * 0.3,
                 if i % 4 == 0 { 0.0 } else { 0.001 * x },
-            ]
+            )
         })
         .collect()
 }
@@ -101,9 +102,9 @@ fn values(n: usize, seed: f64) -> Vec<[f64; 3]> {
 struct Fixture {
     mesh: Mesh,
     names: Vec<String>,
-    vertex_radiosity: Vec<[f64; 3]>,
-    vertex_irradiance: Vec<[f64; 3]>,
-    patch_radiosity: Vec<[f64; 3]>,
+    vertex_radiosity: Vec<Rgb>,
+    vertex_irradiance: Vec<Rgb>,
+    patch_radiosity: Vec<Rgb>,
     exposure: f64,
 }
 
@@ -144,12 +145,12 @@ fn srgb(linear: f64) -> f64 {
     }
 }
 
-fn expected_srgb8(rgb: [f64; 3], exposure: f64) -> [u8; 3] {
-    rgb.map(|c| (255.0 * srgb(exposure * c)).round() as u8)
+fn expected_srgb8(rgb: Rgb, exposure: f64) -> [u8; 3] {
+    rgb.0.map(|c| (255.0 * srgb(exposure * c)).round() as u8)
 }
 
-fn f32s(v: [f64; 3]) -> [f32; 3] {
-    v.map(|x| x as f32)
+fn f32s(v: Rgb) -> [f32; 3] {
+    v.0.map(|x| x as f32)
 }
 
 /// The list of file names in `dir`, sorted.
@@ -316,8 +317,8 @@ mod ply {
     #[test]
     fn extreme_values_survive_ascii() {
         let mut f = Fixture::new(small_mesh());
-        f.vertex_radiosity[1] = [1e-30, 3.0e12, 1.0 / 3.0];
-        f.vertex_irradiance[2] = [f64::from(f32::MAX), 1e-40, 0.1];
+        f.vertex_radiosity[1] = Rgb::new(1e-30, 3.0e12, 1.0 / 3.0);
+        f.vertex_irradiance[2] = Rgb::new(f64::from(f32::MAX), 1e-40, 0.1);
         let dir = check_dir("ply-extreme");
         let path = &write_exports(&dir, "x", &[ExportFormat::Ply], &f.input(), true).unwrap()[0];
         check(path, &f);
@@ -689,16 +690,16 @@ mod cornell {
             ..MeshOptions::default()
         };
         let mesh = mesh_surfaces(&faces, &options).expect("Cornell box meshes");
-        let patch_radiosity: Vec<[f64; 3]> = mesh
+        let patch_radiosity: Vec<Rgb> = mesh
             .patches
             .iter()
             .map(|p| {
                 let c = p.centroid / 550.0;
-                [1.0 + c.x, 2.0 + c.y * c.z, 0.5 + 3.0 * c.z * c.z]
+                Rgb::new(1.0 + c.x, 2.0 + c.y * c.z, 0.5 + 3.0 * c.z * c.z)
             })
             .collect();
         let vertex_radiosity = mesh.vertex_average(&patch_radiosity);
-        let vertex_irradiance: Vec<[f64; 3]> = vertex_radiosity
+        let vertex_irradiance: Vec<Rgb> = vertex_radiosity
             .iter()
             .map(|v| v.map(|x| 2.0 * x))
             .collect();

@@ -2,7 +2,7 @@
 //! six-face cube (opposite faces F = 0.199825, Howell's catalog C-11; adjacent faces share
 //! the rest of the closed row), whose answer is `B = E / (1 - rho)` for uniform emission.
 
-use radiosity::solvers::{bench_solvers, DenseMatrix, Problem, SolverKind, SolverOptions};
+use radiosity::solvers::{bench_solvers, DenseMatrix, Problem, Rgb, SolverKind, SolverOptions};
 
 fn cube() -> DenseMatrix {
     let opposite = 0.199825;
@@ -26,8 +26,8 @@ fn cube() -> DenseMatrix {
 #[test]
 fn every_solver_name_solves_the_closed_cube() {
     let f = cube();
-    let rho = vec![[0.9, 0.5, 0.0]; 6];
-    let e = vec![[1.0, 2.0, 3.0]; 6];
+    let rho = vec![Rgb::new(0.9, 0.5, 0.0); 6];
+    let e = vec![Rgb::new(1.0, 2.0, 3.0); 6];
     let area = vec![1.0; 6];
     let p = Problem::new(&f, &rho, &e, &area).expect("problem");
     for name in ["lu", "jacobi", "gauss-seidel", "shooting", "krylov"] {

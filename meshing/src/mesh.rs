@@ -150,7 +150,13 @@ impl Mesh {
 
     /// Per-vertex values: the area-weighted average of `patch_values` over the patches around
     /// each vertex (which never straddle surfaces or creases). A vertex with no patch gets 0.
-    pub fn vertex_average<const K: usize>(&self, patch_values: &[[f64; K]]) -> Vec<[f64; K]> {
+    ///
+    /// Generic over any value that is `K` numbers (`[f64; K]`, or a channel type such as the
+    /// solvers' `Rgb` that converts to and from one).
+    pub fn vertex_average<const K: usize, T>(&self, patch_values: &[T]) -> Vec<T>
+    where
+        T: Copy + Into<[f64; K]> + From<[f64; K]>,
+    {
         assert_eq!(patch_values.len(), self.patches.len());
         (0..self.vertices.len() as u32)
             .map(|v| {
@@ -158,9 +164,10 @@ impl Mesh {
                 let mut w = 0.0;
                 for &p in self.patches_around(v) {
                     let a = self.patches[p as usize].area;
+                    let value: [f64; K] = patch_values[p as usize].into();
                     w += a;
                     for k in 0..K {
-                        acc[k] += a * patch_values[p as usize][k];
+                        acc[k] += a * value[k];
                     }
                 }
                 if w > 0.0 {
@@ -168,7 +175,7 @@ impl Mesh {
                         *x /= w;
                     }
                 }
-                acc
+                T::from(acc)
             })
             .collect()
     }

@@ -32,11 +32,17 @@ fn main() {
         let area = random_areas(n, 100.0, &mut rng);
         let f = random_reciprocal(&area, 1.0, &mut rng);
         let build = t.elapsed().as_secs_f64();
-        let rho: Vec<[f64; 3]> = (0..n)
+        let rho: Vec<Rgb> = (0..n)
             .map(|_| std::array::from_fn(|_| 0.3 + 0.5 * rng.next_f64()))
             .collect();
-        let e: Vec<[f64; 3]> = (0..n)
-            .map(|i| if i % 10 == 0 { [1.0; 3] } else { [0.0; 3] })
+        let e: Vec<Rgb> = (0..n)
+            .map(|i| {
+                if i % 10 == 0 {
+                    Rgb::splat(1.0)
+                } else {
+                    Rgb::splat(0.0)
+                }
+            })
             .collect();
         let p = Problem::new(&f, &rho, &e, &area).expect("valid problem");
         let kinds: Vec<SolverKind> = if n > 4000 {
@@ -93,11 +99,17 @@ fn main() {
     let mut rng = SplitMix64::new(42);
     let area = random_areas(n, 100.0, &mut rng);
     let f = random_closed_reciprocal(&area, &mut rng);
-    let e: Vec<[f64; 3]> = (0..n)
-        .map(|i| if i % 10 == 0 { [1.0; 3] } else { [0.0; 3] })
+    let e: Vec<Rgb> = (0..n)
+        .map(|i| {
+            if i % 10 == 0 {
+                Rgb::splat(1.0)
+            } else {
+                Rgb::splat(0.0)
+            }
+        })
         .collect();
     for rho in [0.5, 0.9, 0.99, 0.999] {
-        let r = vec![[rho; 3]; n];
+        let r = vec![Rgb::splat(rho); n];
         let p = Problem::new(&f, &r, &e, &area).expect("valid problem");
         let options = SolverOptions {
             tolerance: 1e-6,

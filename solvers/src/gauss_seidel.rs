@@ -22,8 +22,9 @@ use rayon::prelude::*;
 
 use crate::problem::{Observer, Problem, Solution, SolveError, Solver};
 use crate::util::{
-    channel_norms, check_operator_finite, check_tolerance, relative, Monitor, Rgb, Verdict,
+    channel_norms, check_operator_finite, check_tolerance, relative, Monitor, Verdict,
 };
+use crate::Rgb;
 
 /// Gauss-Seidel / SOR sweeps with a relative-residual stopping rule.
 #[derive(Clone, Copy, Debug)]
@@ -53,8 +54,8 @@ impl Default for GaussSeidelSolver {
 #[inline]
 fn row_sums(row: &[f64], i: usize, b: &[Rgb], db: &[Rgb]) -> (Rgb, Rgb) {
     let (lo, hi) = row.split_at(i);
-    let mut s = [0.0; 3];
-    let mut d = [0.0; 3];
+    let mut s = Rgb::ZERO;
+    let mut d = Rgb::ZERO;
     for ((f, bj), dj) in lo.iter().zip(&b[..i]).zip(&db[..i]) {
         s[0] += f * bj[0];
         s[1] += f * bj[1];
@@ -92,19 +93,19 @@ impl Solver for GaussSeidelSolver {
         }
         check_operator_finite(problem)?;
         let n = problem.len();
-        let op = problem.operator;
+        let op = problem.rows(self.name())?;
         let dense = op.as_dense();
         let e_norm = channel_norms(problem.emission);
         let diag: Vec<f64> = (0..n).into_par_iter().map(|i| op.diagonal(i)).collect();
         let mut b: Vec<Rgb> = problem.emission.to_vec();
         let mut b_start = b.clone();
-        let mut db: Vec<Rgb> = vec![[0.0; 3]; n];
+        let mut db: Vec<Rgb> = vec![Rgb::ZERO; n];
         let mut row = if dense.is_some() {
             Vec::new()
         } else {
             vec![0.0; n]
         };
-        let mut r: Vec<Rgb> = vec![[0.0; 3]; n];
+        let mut r: Vec<Rgb> = vec![Rgb::ZERO; n];
         let omega = self.omega;
         let mut monitor = Monitor::new(
             self.tolerance,
@@ -126,7 +127,7 @@ impl Solver for GaussSeidelSolver {
                 let (s, d) = row_sums(f, i, &b, &db);
                 let rho = problem.reflectance[i];
                 let e = problem.emission[i];
-                let mut change = [0.0; 3];
+                let mut change = Rgb::ZERO;
                 for c in 0..3 {
                     // b[i] is still the sweep's starting value here.
                     r[i][c] = e[c] - b[i][c] + rho[c] * (s[c] - d[c]);
@@ -168,7 +169,7 @@ mod tests {
         let area = random_areas(100, 10.0, &mut rng);
         let f = random_reciprocal(&area, 1.0, &mut rng);
         let mut sys = random_system(f, area, 0.9, 14);
-        sys.rho = vec![[0.9, 0.8, 0.7]; 100];
+        sys.rho = vec![Rgb::new(0.9, 0.8, 0.7); 100];
         let p = sys.problem();
         let lu = LuSolver::default().solve(&p).expect("lu");
         let jacobi = JacobiSolver::default().solve(&p).expect("jacobi");

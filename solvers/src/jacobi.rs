@@ -21,7 +21,8 @@ use rayon::prelude::*;
 
 use crate::problem::{Observer, Problem, Solution, SolveError, Solver};
 use crate::util::Verdict;
-use crate::util::{channel_norms, check_operator_finite, check_tolerance, relative, Monitor, Rgb};
+use crate::util::{channel_norms, check_operator_finite, check_tolerance, relative, Monitor};
+use crate::Rgb;
 
 /// Parallel Jacobi sweeps with a relative-residual stopping rule.
 #[derive(Clone, Copy, Debug)]
@@ -69,16 +70,18 @@ impl Solver for JacobiSolver {
             observer,
         );
         let mut k = 0;
+        let mut fb = vec![Rgb::ZERO; n];
         let verdict = loop {
             // One pass: the residual of b and the next iterate.
+            op.apply(&b, &mut fb);
             let sweep: Vec<(Rgb, Rgb)> = (0..n)
                 .into_par_iter()
                 .map(|i| {
-                    let s = op.gather(i, &b);
+                    let s = fb[i];
                     let rho = problem.reflectance[i];
                     let e = problem.emission[i];
-                    let mut r = [0.0; 3];
-                    let mut next = [0.0; 3];
+                    let mut r = Rgb::ZERO;
+                    let mut next = Rgb::ZERO;
                     for c in 0..3 {
                         r[c] = e[c] - b[i][c] + rho[c] * s[c];
                         next[c] =
@@ -121,8 +124,8 @@ mod tests {
         let area = vec![1.0; n];
         let f = uniform_enclosure(&area);
         for rho in [0.5, 0.9, 0.99] {
-            let r = vec![[rho; 3]; n];
-            let e = vec![[1.0; 3]; n];
+            let r = vec![Rgb::splat(rho); n];
+            let e = vec![Rgb::splat(1.0); n];
             let p = Problem::new(&f, &r, &e, &area).expect("problem");
             let s = JacobiSolver::default().solve(&p).expect("jacobi");
             let rate = rho * (1.0 - 1.0 / n as f64) / (1.0 - rho / n as f64);

@@ -28,8 +28,9 @@ use crate::problem::{Observer, Problem, Solution, SolveError, Solver};
 use crate::reciprocity::reciprocity_deviation;
 use crate::util::{
     apply_f, channel_norms, check_finite, check_operator_finite, check_tolerance, dot3, relative,
-    true_residual, Monitor, Rgb, Verdict,
+    true_residual, Monitor, Verdict,
 };
+use crate::Rgb;
 
 /// Which Krylov method to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -90,12 +91,12 @@ impl KrylovSolver {
         let diag: Vec<f64> = (0..n).map(|i| problem.operator.diagonal(i)).collect();
         // Right-hand side: diag(A/rho) E + diag(A) F E_fixed on the unknowns.
         let e_fixed: Vec<Rgb> = (0..n)
-            .map(|i| std::array::from_fn(|c| if active(i, c) { 0.0 } else { e[i][c] }))
+            .map(|i| Rgb::from_fn(|c| if active(i, c) { 0.0 } else { e[i][c] }))
             .collect();
         let fe = apply_f(problem, &e_fixed);
         let rhs: Vec<Rgb> = (0..n)
             .map(|i| {
-                std::array::from_fn(|c| {
+                Rgb::from_fn(|c| {
                     if active(i, c) {
                         area[i] / rho[i][c] * e[i][c] + area[i] * fe[i][c]
                     } else {
@@ -106,7 +107,7 @@ impl KrylovSolver {
             .collect();
         let precond: Vec<Rgb> = (0..n)
             .map(|i| {
-                std::array::from_fn(|c| {
+                Rgb::from_fn(|c| {
                     if active(i, c) {
                         1.0 / (area[i] / rho[i][c] - area[i] * diag[i])
                     } else {
@@ -119,7 +120,7 @@ impl KrylovSolver {
             let fx = apply_f(problem, x);
             (0..n)
                 .map(|i| {
-                    std::array::from_fn(|c| {
+                    Rgb::from_fn(|c| {
                         if active(i, c) {
                             area[i] / rho[i][c] * x[i][c] - area[i] * fx[i][c]
                         } else {
@@ -132,12 +133,12 @@ impl KrylovSolver {
         let e_norm = channel_norms(e);
         let original = |r: &[Rgb]| -> f64 {
             let mapped: Vec<Rgb> = (0..n)
-                .map(|i| std::array::from_fn(|c| rho[i][c] / area[i] * r[i][c]))
+                .map(|i| Rgb::from_fn(|c| rho[i][c] / area[i] * r[i][c]))
                 .collect();
             relative(channel_norms(&mapped), e_norm)
         };
         let mut x: Vec<Rgb> = (0..n)
-            .map(|i| std::array::from_fn(|c| if active(i, c) { e[i][c] } else { 0.0 }))
+            .map(|i| Rgb::from_fn(|c| if active(i, c) { e[i][c] } else { 0.0 }))
             .collect();
         let mut monitor = Monitor::new(self.tolerance, self.max_iterations, 100, observer);
         let mut k = 0;
@@ -146,10 +147,10 @@ impl KrylovSolver {
         let verdict = 'outer: loop {
             let sx = s_apply(&x);
             let mut r: Vec<Rgb> = (0..n)
-                .map(|i| std::array::from_fn(|c| rhs[i][c] - sx[i][c]))
+                .map(|i| Rgb::from_fn(|c| rhs[i][c] - sx[i][c]))
                 .collect();
             let mut z: Vec<Rgb> = (0..n)
-                .map(|i| std::array::from_fn(|c| precond[i][c] * r[i][c]))
+                .map(|i| Rgb::from_fn(|c| precond[i][c] * r[i][c]))
                 .collect();
             let mut p = z.clone();
             let mut rz = dot3(&r, &z);
@@ -157,7 +158,7 @@ impl KrylovSolver {
             while verdict == Verdict::Continue {
                 let q = s_apply(&p);
                 let pq = dot3(&p, &q);
-                let mut alpha = [0.0; 3];
+                let mut alpha = Rgb::ZERO;
                 for c in 0..3 {
                     if rz[c] > 0.0 {
                         if pq[c].is_nan() || pq[c] <= 0.0 {
@@ -175,8 +176,7 @@ impl KrylovSolver {
                     }
                 }
                 let rz_new = dot3(&r, &z);
-                let beta: Rgb =
-                    std::array::from_fn(|c| if rz[c] > 0.0 { rz_new[c] / rz[c] } else { 0.0 });
+                let beta: Rgb = Rgb::from_fn(|c| if rz[c] > 0.0 { rz_new[c] / rz[c] } else { 0.0 });
                 for i in 0..n {
                     for c in 0..3 {
                         p[i][c] = z[i][c] + beta[c] * p[i][c];
@@ -212,7 +212,7 @@ impl KrylovSolver {
     fn assemble(&self, problem: &Problem<'_>, x: &[Rgb]) -> Vec<Rgb> {
         x.iter()
             .zip(problem.reflectance.iter().zip(problem.emission))
-            .map(|(x, (r, e))| std::array::from_fn(|c| if r[c] > 0.0 { x[c] } else { e[c] }))
+            .map(|(x, (r, e))| Rgb::from_fn(|c| if r[c] > 0.0 { x[c] } else { e[c] }))
             .collect()
     }
 
@@ -227,7 +227,7 @@ impl KrylovSolver {
         let a_apply = |x: &[Rgb]| -> Vec<Rgb> {
             let fx = apply_f(problem, x);
             (0..n)
-                .map(|i| std::array::from_fn(|c| x[i][c] - rho[i][c] * fx[i][c]))
+                .map(|i| Rgb::from_fn(|c| x[i][c] - rho[i][c] * fx[i][c]))
                 .collect()
         };
         let e_norm = channel_norms(e);
@@ -238,12 +238,13 @@ impl KrylovSolver {
         let verdict = loop {
             let ax = a_apply(&x);
             let mut r: Vec<Rgb> = (0..n)
-                .map(|i| std::array::from_fn(|c| e[i][c] - ax[i][c]))
+                .map(|i| Rgb::from_fn(|c| e[i][c] - ax[i][c]))
                 .collect();
             let r_hat = r.clone();
-            let mut p = vec![[0.0; 3]; n];
-            let mut v = vec![[0.0; 3]; n];
-            let (mut rho_old, mut alpha, mut omega) = ([1.0; 3], [1.0; 3], [1.0; 3]);
+            let mut p = vec![Rgb::ZERO; n];
+            let mut v = vec![Rgb::ZERO; n];
+            let (mut rho_old, mut alpha, mut omega) =
+                (Rgb::splat(1.0), Rgb::splat(1.0), Rgb::splat(1.0));
             let mut verdict = monitor.record(k, relative(channel_norms(&r), e_norm))?;
             while verdict == Verdict::Continue {
                 let rho_new = dot3(&r_hat, &r);
@@ -280,7 +281,7 @@ impl KrylovSolver {
                     };
                 }
                 let s: Vec<Rgb> = (0..n)
-                    .map(|i| std::array::from_fn(|c| r[i][c] - alpha[c] * v[i][c]))
+                    .map(|i| Rgb::from_fn(|c| r[i][c] - alpha[c] * v[i][c]))
                     .collect();
                 let t = a_apply(&s);
                 let ts = dot3(&t, &s);
@@ -361,7 +362,7 @@ impl Solver for KrylovSolver {
                 notes.push("krylov: BiCGStab on (I - rho F) B = E (requested)".to_string());
                 false
             }
-            KrylovMethod::Auto => match problem.operator.as_dense() {
+            KrylovMethod::Auto => match problem.operator.rows().and_then(|r| r.as_dense()) {
                 Some(m) => {
                     let dev = reciprocity_deviation(m, problem.area);
                     if dev <= self.reciprocity_tolerance {
@@ -419,6 +420,7 @@ impl Solver for KrylovSolver {
             history,
             notes,
             elapsed: start.elapsed(),
+            power: None,
         })
     }
 }
@@ -437,7 +439,7 @@ mod tests {
         let f = random_reciprocal(&area, 1.0, &mut rng);
         let mut sys = random_system(f, area, 0.95, 12);
         for i in (0..64).step_by(5) {
-            sys.rho[i] = [0.0, 0.3, 0.0];
+            sys.rho[i] = Rgb::new(0.0, 0.3, 0.0);
         }
         let solver = KrylovSolver {
             tolerance: 1e-12,
@@ -466,7 +468,7 @@ mod tests {
         let f = random_reciprocal(&area, 1.0, &mut rng);
         for rho in [0.5, 0.9, 0.99, 0.999] {
             let sys = System {
-                rho: vec![[rho; 3]; n],
+                rho: vec![Rgb::splat(rho); n],
                 ..random_system(f.clone(), area.clone(), 0.9, 13)
             };
             let s = KrylovSolver::default().solve(&sys.problem()).expect("cg");

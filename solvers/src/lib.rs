@@ -1,14 +1,16 @@
 //! Linear solvers for the radiosity equation `(I - diag(rho) F) B = E`, per RGB channel.
 //!
-//! Knows nothing of geometry: a problem is a [`FormFactorOperator`] (dense rows, sparse rows or
-//! rows computed on demand), per-patch reflectance, emission and area. Every solver sits behind
+//! Knows nothing of geometry: a problem is a [`FormFactorOperator`] (`y = F x`, with row access
+//! where F has rows: dense, sparse, computed on demand), per-patch reflectance, emission and
+//! area, all per channel in [`Rgb`]. Every solver sits behind
 //! the one [`Solver`] trait and returns a [`Solution`] that states its own error (final
 //! relative residual and its history); running into the iteration cap is a result
 //! (`converged: false`), not an error.
 //!
-//! Key design decision: the operator is row access, not a stored matrix (as faer's `LinOp`),
-//! so progressive shooting runs in O(n) memory on rows computed on demand, while dense
-//! solvers ask the operator for its stored matrix when it has one.
+//! Key design decision: F is an operator, not a stored matrix (as faer's `LinOp`): Jacobi and
+//! Krylov need only `y = F x` (so a link hierarchy can serve them), Gauss-Seidel and
+//! progressive shooting read single rows (so shooting runs in O(n) memory on rows computed on
+//! demand), and LU asks for the stored matrix when there is one.
 //!
 //! Methods, one file each: [`lu`] (direct, production path), [`jacobi`] and [`gauss_seidel`]
 //! (gathering sweeps, optional SOR), [`shooting`] (progressive refinement), [`krylov`]
@@ -26,6 +28,7 @@ pub mod lu;
 mod operator;
 mod problem;
 mod reciprocity;
+mod rgb;
 pub mod shooting;
 pub mod sparse;
 mod util;
@@ -36,11 +39,13 @@ pub use jacobi::JacobiSolver;
 pub use kind::{SolverKind, SolverOptions, UnknownSolver};
 pub use krylov::{KrylovMethod, KrylovSolver};
 pub use lu::{LuFactorization, LuFactors, LuSolver};
-pub use operator::{DenseMatrix, FormFactorOperator};
+pub use operator::{dot_row, DenseMatrix, FormFactorOperator, FormFactorRows};
 pub use problem::{
-    Control, NoObserver, Observer, Problem, ProblemError, Solution, SolveError, Solver,
+    Control, NoObserver, Observer, PowerTotals, Problem, ProblemError, Solution, SolveError,
+    Solver, Storage,
 };
 pub use reciprocity::{enforce_reciprocity, reciprocity_deviation, ReciprocityReport};
+pub use rgb::Rgb;
 pub use shooting::{Shooter, ShootingReport, ShootingSolver};
 pub use sparse::CsrOperator;
 

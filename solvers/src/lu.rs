@@ -23,9 +23,10 @@ use faer::linalg::lu::partial_pivoting::{factor, solve};
 use faer::perm::PermRef;
 use faer::{Mat, Par};
 
-use crate::operator::{DenseMatrix, FormFactorOperator};
+use crate::operator::{DenseMatrix, FormFactorRows};
 use crate::problem::{Observer, Problem, Solution, SolveError, Solver};
-use crate::util::{check_finite, check_operator_finite, true_residual, Rgb};
+use crate::util::{check_finite, check_operator_finite, true_residual};
+use crate::Rgb;
 
 /// One factorization `P (I - diag(rho) F)^T = L U`, kept to solve further emission vectors.
 #[derive(Clone, Debug)]
@@ -279,10 +280,11 @@ impl LuFactors {
 
     fn with_parallelism(problem: &Problem<'_>, par: Par) -> Result<LuFactors, SolveError> {
         let owned;
-        let matrix = match problem.operator.as_dense() {
+        let rows = problem.rows("lu")?;
+        let matrix = match rows.as_dense() {
             Some(m) => m,
             None => {
-                owned = dense_from_rows(problem);
+                owned = dense_from_rows(rows);
                 &owned
             }
         };
@@ -336,7 +338,7 @@ impl LuFactors {
                 emission.len()
             )));
         }
-        let mut b = vec![[0.0; 3]; n];
+        let mut b = vec![Rgb::ZERO; n];
         for (k, f) in self.factors.iter().enumerate() {
             let channels: Vec<usize> = (0..3).filter(|&c| self.channel[c] == k).collect();
             let rhs: Vec<Vec<f64>> = channels
@@ -356,16 +358,16 @@ impl LuFactors {
 }
 
 /// Copies an operator's rows into a dense matrix (rows in parallel).
-pub(crate) fn dense_from_rows(problem: &Problem<'_>) -> DenseMatrix {
+pub(crate) fn dense_from_rows(rows: &dyn FormFactorRows) -> DenseMatrix {
     use rayon::prelude::*;
-    let n = problem.len();
+    let n = rows.len();
     let mut m = DenseMatrix::zeros(n);
     if n > 0 {
         m.rows_mut()
             .collect::<Vec<_>>()
             .into_par_iter()
             .enumerate()
-            .for_each(|(i, row)| problem.operator.row_into(i, row));
+            .for_each(|(i, row)| rows.row_into(i, row));
     }
     m
 }
@@ -435,6 +437,7 @@ impl Solver for LuSolver {
             history: vec![residual],
             notes,
             elapsed: start.elapsed(),
+            power: None,
         })
     }
 }
@@ -464,7 +467,7 @@ mod tests {
             };
             let sys = random_system(f, area, 0.95, k as u64);
             let ours = LuSolver::default().solve(&sys.problem()).expect("lu");
-            let mut theirs = vec![[0.0; 3]; n];
+            let mut theirs = vec![Rgb::ZERO; n];
             for c in 0..3 {
                 let rho: Vec<f64> = sys.rho.iter().map(|r| r[c]).collect();
                 let e = nalgebra::DVector::from_fn(n, |i, _| sys.e[i][c]);
@@ -524,9 +527,7 @@ mod tests {
         for seed in 0..3 {
             let other = random_system(sys.f.clone(), sys.area.clone(), 0.9, 5);
             let mut r = SplitMix64::new(seed);
-            let e: Vec<[f64; 3]> = (0..64)
-                .map(|_| std::array::from_fn(|_| r.next_f64()))
-                .collect();
+            let e: Vec<Rgb> = (0..64).map(|_| Rgb::from_fn(|_| r.next_f64())).collect();
             let fresh_sys = crate::tests::System {
                 e: e.clone(),
                 ..other

@@ -1,8 +1,42 @@
-//! Row access to the form-factor matrix F.
+//! The form-factor matrix F as a linear operator, with optional row access.
+//!
+//! Every solver sees F through [`FormFactorOperator`]: `y = F x` per channel, and the diagonal.
+//! Operators that have rows (a stored dense matrix, CSR, rows computed on demand) implement
+//! [`FormFactorRows`] and get [`FormFactorOperator`] from it, applying F row by row (rows in
+//! parallel, each row's sum sequential, so the result does not depend on the thread count). An
+//! operator without rows (a link hierarchy) implements [`FormFactorOperator`] directly, and the
+//! solvers that need single rows (Gauss-Seidel, LU, shooting) refuse it with
+//! [`crate::SolveError::Unsupported`].
 
-/// Row access to the n x n form-factor matrix F (`F_ij`: fraction of the power leaving patch i
-/// that arrives at patch j). Implementations must be deterministic: the same row every call.
+use rayon::prelude::*;
+
+use crate::Rgb;
+
+/// `F` as a linear operator on per-patch channel vectors (`F_ij`: fraction of the power leaving
+/// patch i that arrives at patch j). Implementations must be deterministic: the same bits for
+/// any thread count.
 pub trait FormFactorOperator: Sync {
+    /// The number of patches n.
+    fn len(&self) -> usize;
+
+    /// Whether there are no patches.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `y = F x`, per channel (`x` and `y` of length n).
+    fn apply(&self, x: &[Rgb], y: &mut [Rgb]);
+
+    /// The diagonal entry `F_ii` (zero for planar patches).
+    fn diagonal(&self, i: usize) -> f64;
+
+    /// Row access, for the solvers and post-processing that need single rows; `None` when F
+    /// exists only as an operator.
+    fn rows(&self) -> Option<&dyn FormFactorRows>;
+}
+
+/// Row access to the n x n form-factor matrix F.
+pub trait FormFactorRows: Sync {
     /// The number of patches n.
     fn len(&self) -> usize;
 
@@ -19,8 +53,12 @@ pub trait FormFactorOperator: Sync {
         None
     }
 
-    /// The diagonal entry `F_ii` (zero for planar patches). The default calls
-    /// [`Self::row_into`].
+    /// Whether rows are held in memory (cheap to read again) rather than computed on demand.
+    fn is_stored(&self) -> bool {
+        true
+    }
+
+    /// The diagonal entry `F_ii`. The default calls [`Self::row_into`].
     fn diagonal(&self, i: usize) -> f64 {
         let mut row = vec![0.0; self.len()];
         self.row_into(i, &mut row);
@@ -28,17 +66,44 @@ pub trait FormFactorOperator: Sync {
     }
 
     /// `sum_j F_ij x_j` for three channels at once. The default calls [`Self::row_into`].
-    fn gather(&self, i: usize, x: &[[f64; 3]]) -> [f64; 3] {
+    fn gather(&self, i: usize, x: &[Rgb]) -> Rgb {
         let mut row = vec![0.0; self.len()];
         self.row_into(i, &mut row);
-        let mut acc = [0.0; 3];
-        for (f, xj) in row.iter().zip(x) {
-            for c in 0..3 {
-                acc[c] += f * xj[c];
-            }
-        }
-        acc
+        dot_row(&row, x)
     }
+}
+
+/// Every row source is an operator: `y_i` = [`FormFactorRows::gather`] of row i, rows in
+/// parallel.
+impl<T: FormFactorRows> FormFactorOperator for T {
+    fn len(&self) -> usize {
+        FormFactorRows::len(self)
+    }
+
+    fn apply(&self, x: &[Rgb], y: &mut [Rgb]) {
+        y.par_iter_mut()
+            .enumerate()
+            .for_each(|(i, yi)| *yi = self.gather(i, x));
+    }
+
+    fn diagonal(&self, i: usize) -> f64 {
+        FormFactorRows::diagonal(self, i)
+    }
+
+    fn rows(&self) -> Option<&dyn FormFactorRows> {
+        Some(self)
+    }
+}
+
+/// `sum_j row_j x_j` per channel, summed in index order.
+pub fn dot_row(row: &[f64], x: &[Rgb]) -> Rgb {
+    let mut acc = [0.0; 3];
+    for (f, xj) in row.iter().zip(x) {
+        acc[0] += f * xj[0];
+        acc[1] += f * xj[1];
+        acc[2] += f * xj[2];
+    }
+    Rgb(acc)
 }
 
 /// A dense row-major n x n matrix of f64 form factors.
@@ -69,6 +134,16 @@ impl DenseMatrix {
             data.len()
         );
         DenseMatrix { n, data }
+    }
+
+    /// The number of patches n.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether there are no patches.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
     }
 
     /// Row i.
@@ -107,7 +182,7 @@ impl DenseMatrix {
     }
 }
 
-impl FormFactorOperator for DenseMatrix {
+impl FormFactorRows for DenseMatrix {
     fn len(&self) -> usize {
         self.n
     }
@@ -124,13 +199,7 @@ impl FormFactorOperator for DenseMatrix {
         self.get(i, i)
     }
 
-    fn gather(&self, i: usize, x: &[[f64; 3]]) -> [f64; 3] {
-        let mut acc = [0.0; 3];
-        for (f, xj) in self.row(i).iter().zip(x) {
-            acc[0] += f * xj[0];
-            acc[1] += f * xj[1];
-            acc[2] += f * xj[2];
-        }
-        acc
+    fn gather(&self, i: usize, x: &[Rgb]) -> Rgb {
+        dot_row(self.row(i), x)
     }
 }

@@ -1,6 +1,7 @@
 //! The radiosity problem, its solution, and the solver interface.
 
-use crate::operator::FormFactorOperator;
+use crate::operator::{FormFactorOperator, FormFactorRows};
+use crate::Rgb;
 
 /// `B_i = E_i + rho_i sum_j F_ij B_j` per channel, with patch areas for reciprocity
 /// (`A_i F_ij = A_j F_ji`) and power bookkeeping.
@@ -8,9 +9,9 @@ pub struct Problem<'a> {
     /// The form factors F.
     pub operator: &'a dyn FormFactorOperator,
     /// Diffuse reflectance per patch and channel, each in [0, 1).
-    pub reflectance: &'a [[f64; 3]],
+    pub reflectance: &'a [Rgb],
     /// Emitted radiant exitance per patch and channel, W/m^2, each >= 0.
-    pub emission: &'a [[f64; 3]],
+    pub emission: &'a [Rgb],
     /// Patch areas, > 0.
     pub area: &'a [f64],
 }
@@ -40,8 +41,8 @@ impl<'a> Problem<'a> {
     /// [`ProblemError`] naming the first offending patch.
     pub fn new(
         operator: &'a dyn FormFactorOperator,
-        reflectance: &'a [[f64; 3]],
-        emission: &'a [[f64; 3]],
+        reflectance: &'a [Rgb],
+        emission: &'a [Rgb],
         area: &'a [f64],
     ) -> Result<Problem<'a>, ProblemError> {
         let n = operator.len();
@@ -88,13 +89,39 @@ impl<'a> Problem<'a> {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+
+    /// The operator's rows, for a solver that needs them.
+    ///
+    /// # Errors
+    /// [`SolveError::Unsupported`] naming `solver` when F is an operator without rows.
+    pub fn rows(&self, solver: &str) -> Result<&'a dyn FormFactorRows, SolveError> {
+        self.operator.rows().ok_or_else(|| {
+            SolveError::Unsupported(format!(
+                "{solver} needs rows of F, and this form-factor operator has none (use jacobi or krylov)"
+            ))
+        })
+    }
+}
+
+/// Power bookkeeping a solver kept while it ran, per channel, in W (area units x W/m^2):
+/// `emitted = absorbed + escaped + unshot` to rounding.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PowerTotals {
+    /// `sum_i A_i E_i` (E: the problem's emission, i.e. its source term).
+    pub emitted: Rgb,
+    /// Received power not reflected, `sum_j (1 - rho_j)` received.
+    pub absorbed: Rgb,
+    /// Power that left the scene or hit back sides.
+    pub escaped: Rgb,
+    /// Power received but not yet passed on (progressive shooting stopped at its tolerance).
+    pub unshot: Rgb,
 }
 
 /// A solved radiosity vector and the evidence of its accuracy.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Solution {
     /// Radiosity per patch and channel, W/m^2.
-    pub radiosity: Vec<[f64; 3]>,
+    pub radiosity: Vec<Rgb>,
     /// Sweeps, Krylov iterations, shots, or 1 for a direct solve.
     pub iterations: usize,
     /// Final relative residual `max_c ||E - (I - rho F) B||_2 / ||E||_2` (0 when E = 0).
@@ -108,6 +135,9 @@ pub struct Solution {
     /// Wall-clock time of the solve, measured by the solver itself (setup, factorization and
     /// the final residual check included).
     pub elapsed: std::time::Duration,
+    /// The solver's own power bookkeeping, when it keeps one (shooting); otherwise the caller
+    /// computes the balance from F and B.
+    pub power: Option<PowerTotals>,
 }
 
 /// What an observer tells the solver to do next.
@@ -158,10 +188,24 @@ pub enum SolveError {
     Unsupported(String),
 }
 
+/// How a solver wants F held by the caller.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Storage {
+    /// Stored once (a dense matrix, or CSR with a drop threshold): rows are read many times.
+    Stored,
+    /// Rows computed when asked, O(n) memory: each row is read about once per use.
+    OnDemand,
+}
+
 /// A radiosity solver.
 pub trait Solver: Sync {
     /// Short name, as given on the command line.
     fn name(&self) -> &'static str;
+
+    /// How this solver wants F held (default [`Storage::Stored`]).
+    fn storage(&self) -> Storage {
+        Storage::Stored
+    }
 
     /// Solves the problem, reporting progress to `observer`.
     ///

@@ -6,7 +6,7 @@
 //! exactly, but a single row sum moves by `sum_j (t_ji - t_ij) / (2 A_i)`; a small patch beside
 //! a large one can end up with a row sum slightly above 1. The report states both.
 
-use crate::operator::{DenseMatrix, FormFactorOperator};
+use crate::operator::DenseMatrix;
 
 /// What [`enforce_reciprocity`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -27,9 +27,13 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
-use crate::problem::{Control, Observer, Problem, Solution, SolveError, Solver};
+use crate::operator::FormFactorRows;
+use crate::problem::{
+    Control, Observer, PowerTotals, Problem, Solution, SolveError, Solver, Storage,
+};
 use crate::reciprocity::reciprocity_deviation;
-use crate::util::{check_finite, check_operator_finite, check_tolerance, true_residual, Rgb};
+use crate::util::{check_finite, check_operator_finite, check_tolerance, true_residual};
+use crate::Rgb;
 
 /// Relative reciprocity deviation below which the dense matrix's rows are used.
 const RECIPROCAL: f64 = 1e-9;
@@ -106,6 +110,7 @@ enum Transfer {
 /// bookkeeping checks); [`ShootingSolver`] drives it to a tolerance.
 pub struct Shooter<'p> {
     problem: &'p Problem<'p>,
+    rows: &'p dyn FormFactorRows,
     b: Vec<Rgb>,
     db: Vec<Rgb>,
     row: Vec<f64>,
@@ -131,13 +136,14 @@ impl<'p> Shooter<'p> {
     ) -> Result<Shooter<'p>, SolveError> {
         check_operator_finite(problem)?;
         let n = problem.len();
-        let transfer = match problem.operator.as_dense() {
+        let rows = problem.rows("shooting")?;
+        let transfer = match rows.as_dense() {
             Some(m) if reciprocity_deviation(m, problem.area) > RECIPROCAL => Transfer::Columns,
             _ => Transfer::Rows,
         };
         let area_total: f64 = problem.area.iter().sum();
-        let mut emitted = [0.0; 3];
-        let mut mean_rho = [0.0; 3];
+        let mut emitted = Rgb::ZERO;
+        let mut mean_rho = Rgb::ZERO;
         for i in 0..n {
             for c in 0..3 {
                 emitted[c] += problem.emission[i][c] * problem.area[i];
@@ -149,6 +155,7 @@ impl<'p> Shooter<'p> {
         }
         let mut shooter = Shooter {
             problem,
+            rows,
             b: problem.emission.to_vec(),
             db: problem.emission.to_vec(),
             row: if transfer == Transfer::Rows {
@@ -175,7 +182,7 @@ impl<'p> Shooter<'p> {
     /// Recomputes the unshot totals and the next patch to shoot (O(n)).
     fn scan(&mut self) {
         let area = self.problem.area;
-        let mut unshot = [0.0; 3];
+        let mut unshot = Rgb::ZERO;
         let mut abs_total = 0.0;
         let mut best = (None, 0.0);
         for (i, d) in self.db.iter().enumerate() {
@@ -209,7 +216,7 @@ impl<'p> Shooter<'p> {
             return;
         }
         self.report.cache_misses += 1;
-        self.problem.operator.row_into(i, &mut self.row);
+        self.rows.row_into(i, &mut self.row);
         if cache.capacity == 0 {
             return;
         }
@@ -241,7 +248,7 @@ impl<'p> Shooter<'p> {
         let a_i = p.area[i];
         let mut shot = self.db[i];
         // t_j: power arriving at j per unit radiosity shot from i.
-        let dense = p.operator.as_dense();
+        let dense = self.rows.as_dense();
         if self.transfer == Transfer::Rows {
             self.load_row(i);
             if let Some(j) = self.row.iter().position(|v| !v.is_finite()) {
@@ -255,7 +262,7 @@ impl<'p> Shooter<'p> {
             }
         };
         if self.overshoot {
-            let mut back = [0.0; 3];
+            let mut back = Rgb::ZERO;
             for j in 0..n {
                 if j != i {
                     // Radiosity i would gather from j's unshot: F_ij dB_j = t_ji / A_i ...
@@ -276,7 +283,7 @@ impl<'p> Shooter<'p> {
         for c in 0..3 {
             self.db[i][c] -= shot[c];
         }
-        let mut arrived_total = [0.0; 3];
+        let mut arrived_total = Rgb::ZERO;
         for j in 0..n {
             let tj = t(self, j);
             if tj == 0.0 {
@@ -319,7 +326,7 @@ impl<'p> Shooter<'p> {
 
     /// The ambient radiosity `R sum_j dB_j A_j / sum A` per channel (Cohen et al. 1988).
     pub fn ambient(&self) -> Rgb {
-        std::array::from_fn(|c| {
+        Rgb::from_fn(|c| {
             if self.area_total > 0.0 {
                 self.report.unshot[c] / self.area_total / (1.0 - self.mean_rho[c])
             } else {
@@ -334,7 +341,7 @@ impl<'p> Shooter<'p> {
         self.b
             .iter()
             .zip(self.problem.reflectance)
-            .map(|(b, r)| std::array::from_fn(|c| b[c] + r[c] * amb[c]))
+            .map(|(b, r)| Rgb::from_fn(|c| b[c] + r[c] * amb[c]))
             .collect()
     }
 
@@ -464,6 +471,12 @@ impl ShootingSolver {
                 history,
                 notes,
                 elapsed: start.elapsed(),
+                power: Some(PowerTotals {
+                    emitted: report.emitted,
+                    absorbed: report.absorbed,
+                    escaped: report.escaped,
+                    unshot: report.unshot,
+                }),
             },
             report,
         ))
@@ -473,6 +486,11 @@ impl ShootingSolver {
 impl Solver for ShootingSolver {
     fn name(&self) -> &'static str {
         "shooting"
+    }
+
+    /// Rows on demand: one row per shot, so no matrix is held.
+    fn storage(&self) -> Storage {
+        Storage::OnDemand
     }
 
     fn solve_observed(
@@ -491,7 +509,7 @@ mod tests {
         random_areas, random_nonreciprocal, random_reciprocal, uniform_enclosure, SplitMix64,
     };
     use crate::tests::{random_system, rel_diff};
-    use crate::{FormFactorOperator, LuSolver, NoObserver, SolverKind, SolverOptions};
+    use crate::{FormFactorRows, LuSolver, NoObserver, SolverKind, SolverOptions};
 
     fn run_checking_balance(problem: &Problem<'_>, overshoot: bool, label: &str) -> Vec<Rgb> {
         let mut s = Shooter::new(problem, 0, overshoot).expect("shooter");
@@ -546,12 +564,12 @@ mod tests {
         let mut rng = SplitMix64::new(901);
         let area = random_areas(30, 10.0, &mut rng);
         let f = uniform_enclosure(&area);
-        let rho = vec![[0.8, 0.5, 0.2]; 30];
-        let e = vec![[1.0, 2.0, 4.0]; 30];
+        let rho = vec![Rgb::new(0.8, 0.5, 0.2); 30];
+        let e = vec![Rgb::new(1.0, 2.0, 4.0); 30];
         let p = Problem::new(&f, &rho, &e, &area).expect("problem");
         let exact: Vec<Rgb> = e
             .iter()
-            .map(|e| [e[0] / 0.2, e[1] / 0.5, e[2] / 0.8])
+            .map(|e| Rgb::new(e[0] / 0.2, e[1] / 0.5, e[2] / 0.8))
             .collect();
         let mut s = Shooter::new(&p, 0, false).expect("shooter");
         for shot in 0..100 {
@@ -571,7 +589,7 @@ mod tests {
         let area = random_areas(64, 10.0, &mut rng);
         let f = random_reciprocal(&area, 1.0, &mut rng);
         let sys = crate::tests::System {
-            rho: vec![[0.95; 3]; 64],
+            rho: vec![Rgb::splat(0.95); 64],
             ..random_system(f, area, 0.9, 10)
         };
         let p = sys.problem();
@@ -605,7 +623,7 @@ mod tests {
         f: f64,
     }
 
-    impl FormFactorOperator for Ring {
+    impl FormFactorRows for Ring {
         fn len(&self) -> usize {
             self.n
         }
@@ -623,7 +641,7 @@ mod tests {
         }
 
         fn gather(&self, i: usize, x: &[Rgb]) -> Rgb {
-            let mut acc = [0.0; 3];
+            let mut acc = Rgb::ZERO;
             for d in 1..=self.band {
                 for j in [(i + d) % self.n, (i + self.n - d) % self.n] {
                     for c in 0..3 {
@@ -644,10 +662,10 @@ mod tests {
             f: 0.9 / 6.0,
         };
         let area = vec![1.0; n];
-        let rho = vec![[0.6, 0.5, 0.4]; n];
-        let mut e = vec![[0.0; 3]; n];
-        e[0] = [1.0, 1.0, 1.0];
-        e[50_000] = [2.0, 0.5, 0.0];
+        let rho = vec![Rgb::new(0.6, 0.5, 0.4); n];
+        let mut e = vec![Rgb::ZERO; n];
+        e[0] = Rgb::new(1.0, 1.0, 1.0);
+        e[50_000] = Rgb::new(2.0, 0.5, 0.0);
         let p = Problem::new(&ring, &rho, &e, &area).expect("problem");
         let budget = 16 * 8 * n; // 16 rows, 12.8 MB
         let (s, report) = ShootingSolver {

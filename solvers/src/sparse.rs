@@ -13,7 +13,8 @@
 
 use sprs::{CsMat, TriMat};
 
-use crate::operator::{DenseMatrix, FormFactorOperator};
+use crate::operator::{DenseMatrix, FormFactorRows};
+use crate::Rgb;
 
 /// Form factors in CSR form.
 #[derive(Clone, Debug)]
@@ -105,6 +106,16 @@ impl CsrOperator {
         }
     }
 
+    /// The number of patches n.
+    pub fn len(&self) -> usize {
+        self.matrix.rows()
+    }
+
+    /// Whether there are no patches.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Stored non-zeros.
     pub fn nnz(&self) -> usize {
         self.matrix.nnz()
@@ -127,7 +138,7 @@ impl CsrOperator {
     }
 }
 
-impl FormFactorOperator for CsrOperator {
+impl FormFactorRows for CsrOperator {
     fn len(&self) -> usize {
         self.matrix.rows()
     }
@@ -145,8 +156,8 @@ impl FormFactorOperator for CsrOperator {
         self.matrix.get(i, i).copied().unwrap_or(0.0)
     }
 
-    fn gather(&self, i: usize, x: &[[f64; 3]]) -> [f64; 3] {
-        let mut acc = [0.0; 3];
+    fn gather(&self, i: usize, x: &[Rgb]) -> Rgb {
+        let mut acc = Rgb::ZERO;
         if let Some(row) = self.matrix.outer_view(i) {
             for (j, &f) in row.iter() {
                 for c in 0..3 {
@@ -174,9 +185,13 @@ mod tests {
         csr.row_into(2, &mut row);
         assert_eq!(row, vec![0.4, 0.0, 0.1]);
         assert_eq!(csr.diagonal(2), 0.1);
-        let x = [[1.0, 2.0, 3.0], [10.0, 20.0, 30.0], [100.0, 200.0, 300.0]];
+        let x = [
+            Rgb::new(1.0, 2.0, 3.0),
+            Rgb::new(10.0, 20.0, 30.0),
+            Rgb::new(100.0, 200.0, 300.0),
+        ];
         let g = csr.gather(0, &x);
-        assert_eq!(g, [5.0, 10.0, 15.0], "row 0 keeps only F_01 = 0.5");
+        assert_eq!(g, Rgb::new(5.0, 10.0, 15.0), "row 0 keeps only F_01 = 0.5");
         assert_eq!(csr.bytes(), 5 * 16 + 4 * 8);
         let all = CsrOperator::from_dense(&dense, 0.0);
         assert_eq!((all.nnz(), all.dropped()), (7, 0));

@@ -8,7 +8,7 @@ use crate::{
     Solver, SolverKind, SolverOptions,
 };
 
-type Rgb = [f64; 3];
+use crate::Rgb;
 
 /// An owned system to build problems from.
 pub(crate) struct System {
@@ -30,14 +30,14 @@ pub(crate) fn random_system(f: DenseMatrix, area: Vec<f64>, rho_max: f64, seed: 
     let n = area.len();
     let mut rng = SplitMix64::new(seed ^ 0xabcdef);
     let rho = (0..n)
-        .map(|_| std::array::from_fn(|_| rho_max * rng.next_f64()))
+        .map(|_| Rgb::from_fn(|_| rho_max * rng.next_f64()))
         .collect();
     let e = (0..n)
         .map(|i| {
             if i == 0 || rng.next_f64() < 0.33 {
-                std::array::from_fn(|_| 0.1 + rng.next_f64())
+                Rgb::from_fn(|_| 0.1 + rng.next_f64())
             } else {
-                [0.0; 3]
+                Rgb::ZERO
             }
         })
         .collect();
@@ -161,14 +161,14 @@ fn enclosure_system(n: usize, rho: Rgb, seed: u64) -> System {
     System {
         f: uniform_enclosure(&area),
         rho: vec![rho; n],
-        e: vec![[1.0, 2.0, 3.0]; n],
+        e: vec![Rgb::new(1.0, 2.0, 3.0); n],
         area,
     }
 }
 
 #[test]
 fn closed_enclosure_at_rho_0999_gives_1000_e() {
-    let sys = enclosure_system(64, [0.999; 3], 9);
+    let sys = enclosure_system(64, Rgb::splat(0.999), 9);
     let p = sys.problem();
     let exact: Vec<Rgb> = sys.e.iter().map(|e| e.map(|v| v / (1.0 - 0.999))).collect();
     let lu = LuSolver::default().solve(&p).expect("lu");
@@ -234,12 +234,12 @@ fn closed_enclosure_at_rho_0999_gives_1000_e() {
 
 #[test]
 fn per_channel_reflectance_and_rho_zero() {
-    let sys = enclosure_system(17, [0.9, 0.5, 0.0], 10);
+    let sys = enclosure_system(17, Rgb::new(0.9, 0.5, 0.0), 10);
     let p = sys.problem();
     let exact: Vec<Rgb> = sys
         .e
         .iter()
-        .map(|e| [e[0] / 0.1, e[1] / 0.5, e[2]])
+        .map(|e| Rgb::new(e[0] / 0.1, e[1] / 0.5, e[2]))
         .collect();
     for kind in SolverKind::ALL {
         let s = tight(kind).solve(&p).expect("solve");
@@ -261,7 +261,7 @@ fn per_channel_reflectance_and_rho_zero() {
         3,
         "three distinct channel reflectances"
     );
-    let grey = enclosure_system(17, [0.5; 3], 10);
+    let grey = enclosure_system(17, Rgb::splat(0.5), 10);
     let factors = LuSolver::default().factor(&grey.problem()).expect("factor");
     assert_eq!(
         factors.factorizations().len(),
@@ -281,17 +281,21 @@ fn emitter_hidden_from_every_reflector() {
         f.row_mut(0)[j] = 0.0;
         f.row_mut(j)[0] = 0.0;
     }
-    let mut e = vec![[0.0; 3]; n];
-    e[0] = [5.0, 6.0, 7.0];
+    let mut e = vec![Rgb::ZERO; n];
+    e[0] = Rgb::new(5.0, 6.0, 7.0);
     let sys = System {
         f,
-        rho: vec![[0.8; 3]; n],
+        rho: vec![Rgb::splat(0.8); n],
         e,
         area,
     };
     for kind in SolverKind::ALL {
         let s = tight(kind).solve(&sys.problem()).expect("solve");
-        assert_eq!(s.radiosity[0], [5.0, 6.0, 7.0], "{kind}: hidden emitter");
+        assert_eq!(
+            s.radiosity[0],
+            Rgb::new(5.0, 6.0, 7.0),
+            "{kind}: hidden emitter"
+        );
         let others = s.radiosity[1..]
             .iter()
             .flatten()
@@ -303,8 +307,8 @@ fn emitter_hidden_from_every_reflector() {
 
 #[test]
 fn no_emission_gives_zero_and_converges() {
-    let mut sys = enclosure_system(5, [0.5; 3], 12);
-    sys.e = vec![[0.0; 3]; 5];
+    let mut sys = enclosure_system(5, Rgb::splat(0.5), 12);
+    sys.e = vec![Rgb::ZERO; 5];
     for kind in SolverKind::ALL {
         let s = tight(kind).solve(&sys.problem()).expect("solve");
         assert!(s.converged && s.residual == 0.0, "{kind}: {:?}", s.notes);
@@ -314,7 +318,7 @@ fn no_emission_gives_zero_and_converges() {
 
 #[test]
 fn non_finite_and_singular_inputs_are_errors_not_panics() {
-    let mut sys = enclosure_system(6, [0.5; 3], 13);
+    let mut sys = enclosure_system(6, Rgb::splat(0.5), 13);
     sys.f.row_mut(2)[3] = f64::NAN;
     for kind in SolverKind::ALL {
         let r = tight(kind).solve(&sys.problem());
@@ -328,8 +332,8 @@ fn non_finite_and_singular_inputs_are_errors_not_panics() {
     let n = 8;
     let singular = System {
         f: DenseMatrix::from_row_major(n, vec![2.0 / n as f64; n * n]),
-        rho: vec![[0.5; 3]; n],
-        e: vec![[1.0; 3]; n],
+        rho: vec![Rgb::splat(0.5); n],
+        e: vec![Rgb::splat(1.0); n],
         area: vec![1.0; n],
     };
     let p = singular.problem();
@@ -350,7 +354,7 @@ fn non_finite_and_singular_inputs_are_errors_not_panics() {
         }
     }
     // Reflectance 1 is rejected when the problem is built.
-    let rho = vec![[1.0, 0.5, 0.5]; n];
+    let rho = vec![Rgb::new(1.0, 0.5, 0.5); n];
     assert!(Problem::new(&singular.f, &rho, &singular.e, &singular.area).is_err());
     // Invalid options.
     let bad = SolverOptions {
@@ -369,7 +373,7 @@ fn non_finite_and_singular_inputs_are_errors_not_panics() {
         ..SolverOptions::default()
     };
     for kind in [SolverKind::Jacobi, SolverKind::Shooting, SolverKind::Krylov] {
-        let fine = enclosure_system(4, [0.5; 3], 1);
+        let fine = enclosure_system(4, Rgb::splat(0.5), 1);
         assert!(
             matches!(
                 kind.build(&bad).solve(&fine.problem()),
@@ -398,13 +402,13 @@ fn closed_random_reciprocal_generator_is_closed_and_reciprocal() {
     // rho = 0.99, uniform E: B = 100 E exactly.
     let sys = System {
         f,
-        rho: vec![[0.99; 3]; 40],
-        e: vec![[1.0; 3]; 40],
+        rho: vec![Rgb::splat(0.99); 40],
+        e: vec![Rgb::splat(1.0); 40],
         area,
     };
     for kind in SolverKind::ALL {
         let s = tight(kind).solve(&sys.problem()).expect("solve");
-        let exact = vec![[100.0; 3]; 40];
+        let exact = vec![Rgb::splat(100.0); 40];
         let d = rel_diff(&s.radiosity, &exact);
         assert!(
             d < 1e-9,

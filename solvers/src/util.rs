@@ -7,26 +7,24 @@
 use rayon::prelude::*;
 
 use crate::problem::{Problem, Solution, SolveError};
-
-/// Per-patch, per-channel values.
-pub(crate) type Rgb = [f64; 3];
+use crate::Rgb;
 
 /// `E - (I - diag(rho) F) B` for all patches and channels.
 pub(crate) fn residual_vector(problem: &Problem<'_>, b: &[Rgb]) -> Vec<Rgb> {
+    let fb = apply_f(problem, b);
     (0..problem.len())
         .into_par_iter()
         .map(|i| {
-            let fb = problem.operator.gather(i, b);
             let rho = problem.reflectance[i];
             let e = problem.emission[i];
-            std::array::from_fn(|c| e[c] - b[i][c] + rho[c] * fb[c])
+            Rgb::from_fn(|c| e[c] - b[i][c] + rho[c] * fb[i][c])
         })
         .collect()
 }
 
 /// The Euclidean norm of each channel, summed in patch order.
 pub(crate) fn channel_norms(v: &[Rgb]) -> Rgb {
-    let mut s = [0.0; 3];
+    let mut s = Rgb::ZERO;
     for x in v {
         for c in 0..3 {
             s[c] += x[c] * x[c];
@@ -39,7 +37,7 @@ pub(crate) fn channel_norms(v: &[Rgb]) -> Rgb {
 /// emission norm (its exact solution is zero), and 0 is returned when there is no emission
 /// and no residual.
 pub(crate) fn relative(r_norm: Rgb, e_norm: Rgb) -> f64 {
-    let e_max = e_norm.iter().cloned().fold(0.0, f64::max);
+    let e_max = e_norm.max_channel().max(0.0);
     let mut worst: f64 = 0.0;
     for c in 0..3 {
         let denom = if e_norm[c] > 0.0 { e_norm[c] } else { e_max };
@@ -77,7 +75,7 @@ pub(crate) fn true_residual(problem: &Problem<'_>, b: &[Rgb]) -> f64 {
 
 /// `Err(NonFinite)` naming the first patch with a non-finite value.
 pub(crate) fn check_finite(b: &[Rgb]) -> Result<(), SolveError> {
-    match b.iter().position(|x| x.iter().any(|v| !v.is_finite())) {
+    match b.iter().position(|x| !x.is_finite()) {
         Some(patch) => Err(SolveError::NonFinite { patch }),
         None => Ok(()),
     }
@@ -87,7 +85,7 @@ pub(crate) fn check_finite(b: &[Rgb]) -> Result<(), SolveError> {
 /// would otherwise turn a NaN form factor into a NaN radiosity far from its cause.
 pub(crate) fn check_operator_finite(problem: &Problem<'_>) -> Result<(), SolveError> {
     let n = problem.len();
-    if let Some(dense) = problem.operator.as_dense() {
+    if let Some(dense) = problem.operator.rows().and_then(|r| r.as_dense()) {
         return match dense.as_slice().iter().position(|v| !v.is_finite()) {
             Some(k) => Err(SolveError::NonFiniteFormFactor {
                 row: k / n,
@@ -216,6 +214,7 @@ impl<'o> Monitor<'o> {
             history,
             notes,
             elapsed: start.elapsed(),
+            power: None,
         }
     }
 }
@@ -235,15 +234,14 @@ pub(crate) fn check_tolerance(tolerance: f64) -> Result<(), SolveError> {
 
 /// `F x` for three channels, rows in parallel, each row's sum sequential.
 pub(crate) fn apply_f(problem: &Problem<'_>, x: &[Rgb]) -> Vec<Rgb> {
-    (0..problem.len())
-        .into_par_iter()
-        .map(|i| problem.operator.gather(i, x))
-        .collect()
+    let mut y = vec![Rgb::ZERO; problem.len()];
+    problem.operator.apply(x, &mut y);
+    y
 }
 
 /// Per-channel dot products, summed in patch order.
 pub(crate) fn dot3(a: &[Rgb], b: &[Rgb]) -> Rgb {
-    let mut s = [0.0; 3];
+    let mut s = Rgb::ZERO;
     for (x, y) in a.iter().zip(b) {
         for c in 0..3 {
             s[c] += x[c] * y[c];

@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 
 use meshing::Mesh;
 
+use crate::color::Rgb;
+
 use super::write_atomic;
 
 /// Everything a geometry export needs, borrowed from the pipeline's results.
@@ -27,11 +29,11 @@ pub struct VertexExport<'a> {
     /// Surface names by [`meshing::SurfaceId`]; a missing name becomes `surface_<id>`.
     pub surface_names: &'a [String],
     /// Radiosity B (W/m^2) per mesh vertex.
-    pub vertex_radiosity: &'a [[f64; 3]],
+    pub vertex_radiosity: &'a [Rgb],
     /// Irradiance H (W/m^2) per mesh vertex.
-    pub vertex_irradiance: &'a [[f64; 3]],
+    pub vertex_irradiance: &'a [Rgb],
     /// Radiosity B (W/m^2) per patch, for per-face PLY properties.
-    pub patch_radiosity: &'a [[f64; 3]],
+    pub patch_radiosity: &'a [Rgb],
     /// Display-linear colour = exposure * radiosity, clamped to [0, 1], then sRGB-encoded.
     pub exposure: f64,
     /// Solver and form-factor metadata, copied into the glTF `asset.extras`.
@@ -89,7 +91,7 @@ impl VertexExport<'_> {
                 )));
             }
         }
-        let finite3 = |what: &str, values: &[[f64; 3]]| match values
+        let finite3 = |what: &str, values: &[Rgb]| match values
             .iter()
             .position(|v| !v.iter().all(|x| x.is_finite()))
         {

@@ -137,12 +137,12 @@ pub fn build(input: &VertexExport<'_>, bin_uri: Option<&str>) -> io::Result<(Vec
         );
         let radiosity = buffers.vec3(
             used.iter()
-                .map(|&v| input.vertex_radiosity[v as usize].map(|x| x as f32)),
+                .map(|&v| input.vertex_radiosity[v as usize].0.map(|x| x as f32)),
             false,
         );
         let irradiance = buffers.vec3(
             used.iter()
-                .map(|&v| input.vertex_irradiance[v as usize].map(|x| x as f32)),
+                .map(|&v| input.vertex_irradiance[v as usize].0.map(|x| x as f32)),
             false,
         );
         let start = buffers.begin_view();

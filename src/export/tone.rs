@@ -32,7 +32,7 @@ fn luminance(rgb: &[f64; 3]) -> f64 {
 /// ignored. When the percentile is 0 (mostly black scene) the largest luminance is used
 /// instead; when everything is black (or `values` is empty) the exposure is 1. `weights` shorter
 /// than `values` leaves the extra values with weight 0.
-pub fn auto_exposure(values: &[[f64; 3]], weights: &[f64]) -> f64 {
+pub fn auto_exposure<T: Copy + Into<[f64; 3]>>(values: &[T], weights: &[f64]) -> f64 {
     let clean_weight = |w: Option<&f64>| match w {
         Some(&w) if w.is_finite() && w > 0.0 => w,
         _ => 0.0,
@@ -45,7 +45,7 @@ pub fn auto_exposure(values: &[[f64; 3]], weights: &[f64]) -> f64 {
         .iter()
         .enumerate()
         .filter_map(|(i, v)| {
-            let l = luminance(v);
+            let l = luminance(&(*v).into());
             let w = if uniform {
                 1.0
             } else {
@@ -112,7 +112,8 @@ pub fn srgb_decode(encoded: f64) -> f64 {
 }
 
 /// Display-linear colour `clamp(exposure * rgb, 0, 1)` as f32 (NaN maps to 0): glTF `COLOR_0`.
-pub fn display_linear(rgb: [f64; 3], exposure: f64) -> [f32; 3] {
+pub fn display_linear(rgb: impl Into<[f64; 3]>, exposure: f64) -> [f32; 3] {
+    let rgb: [f64; 3] = rgb.into();
     rgb.map(|c| {
         let d = exposure * c;
         if d.is_nan() {
@@ -125,7 +126,8 @@ pub fn display_linear(rgb: [f64; 3], exposure: f64) -> [f32; 3] {
 
 /// 8-bit sRGB colour of `exposure * rgb`: `round(255 * srgb_encode(d))` where `d` is
 /// [`display_linear`] (so PLY colours are exactly the 8-bit encoding of glTF `COLOR_0`).
-pub fn to_srgb8(rgb: [f64; 3], exposure: f64) -> [u8; 3] {
+pub fn to_srgb8(rgb: impl Into<[f64; 3]>, exposure: f64) -> [u8; 3] {
+    let rgb: [f64; 3] = rgb.into();
     display_linear(rgb, exposure).map(|d| (255.0 * srgb_encode(f64::from(d))).round() as u8)
 }
 
@@ -184,7 +186,7 @@ mod tests {
         assert!((auto_exposure(&sparse, &[1.0; 100]) - 0.09).abs() < 1e-12);
         // All black, or nothing: exposure 1, never inf or NaN.
         assert_eq!(auto_exposure(&[[0.0; 3]; 4], &[1.0; 4]), 1.0);
-        assert_eq!(auto_exposure(&[], &[]), 1.0);
+        assert_eq!(auto_exposure::<[f64; 3]>(&[], &[]), 1.0);
         assert_eq!(auto_exposure(&[[f64::NAN; 3]], &[1.0]), 1.0);
     }
 }

@@ -13,7 +13,9 @@ pub mod monte_carlo;
 
 use meshing::Mesh;
 use rayon::prelude::*;
-use solvers::{DenseMatrix, FormFactorOperator};
+use solvers::{DenseMatrix, FormFactorRows};
+
+use crate::color::Rgb;
 
 use crate::trace::TraceMesh;
 
@@ -43,6 +45,29 @@ pub trait FormFactorMethod: Sync {
 
     /// Computes row i of F into `out` (length n, zeroed by the caller).
     fn row(&self, i: usize, out: &mut [f64]) -> RowEstimate;
+
+    /// Rays cast from each patch, for methods that count rays (the summary's figure).
+    fn rays_per_patch(&self) -> Option<usize> {
+        None
+    }
+
+    /// Whether the entries toward emitting patches come from the exact kernel.
+    fn exact_emitter_entries(&self) -> bool {
+        false
+    }
+
+    /// The method's own error model carried into the solution: the standard error of each
+    /// patch's radiosity `B` (from `rows` of this method, reflectance `rho`), where the method
+    /// samples; `None` where its error is a bound rather than a variance (the row estimates
+    /// state it).
+    fn radiosity_std_error(
+        &self,
+        _rows: &dyn FormFactorRows,
+        _b: &[Rgb],
+        _rho: &[Rgb],
+    ) -> Option<Vec<Rgb>> {
+        None
+    }
 }
 
 /// Computes every row of F in parallel into a dense matrix, calling `progress(rows_done)`
@@ -83,7 +108,7 @@ impl<'a> OnDemandRows<'a> {
     }
 }
 
-impl FormFactorOperator for OnDemandRows<'_> {
+impl FormFactorRows for OnDemandRows<'_> {
     fn len(&self) -> usize {
         self.method.len()
     }
@@ -91,6 +116,10 @@ impl FormFactorOperator for OnDemandRows<'_> {
     fn row_into(&self, i: usize, out: &mut [f64]) {
         out.fill(0.0);
         self.method.row(i, out);
+    }
+
+    fn is_stored(&self) -> bool {
+        false
     }
 }
 

@@ -33,9 +33,11 @@ use glam::{DVec2, DVec3};
 
 use super::analytic::Analytic;
 use super::{FormFactorMethod, RowEstimate};
+use crate::color::Rgb;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
 use crate::trace::{Ray, TraceMesh};
 use meshing::Mesh;
+use solvers::FormFactorRows;
 
 /// Parameters of [`MonteCarlo`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,6 +75,8 @@ pub struct MonteCarlo<'a> {
     params: MonteCarloParams,
     /// Patches whose entries come from the exact kernel instead of ray counts, and the kernel.
     exact: Option<(Vec<u32>, Vec<bool>, Analytic<'a>)>,
+    /// Whether [`MonteCarlo::with_exact_targets`] was asked for (the target list may be empty).
+    exact_entries: bool,
 }
 
 impl<'a> MonteCarlo<'a> {
@@ -86,12 +90,14 @@ impl<'a> MonteCarlo<'a> {
                 ..params
             },
             exact: None,
+            exact_entries: false,
         }
     }
 
     /// Entries toward the patches in `targets` (typically the emitters) from `exact` instead of
     /// ray counts; see the module docs.
     pub fn with_exact_targets(mut self, targets: &[u32], exact: Analytic<'a>) -> Self {
+        self.exact_entries = true;
         if targets.is_empty() {
             self.exact = None;
             return self;
@@ -237,5 +243,57 @@ impl FormFactorMethod for MonteCarlo<'_> {
 
     fn row(&self, i: usize, out: &mut [f64]) -> RowEstimate {
         self.row_with_stats(i, out).0
+    }
+
+    fn rays_per_patch(&self) -> Option<usize> {
+        Some(self.params.rays_per_patch)
+    }
+
+    fn exact_emitter_entries(&self) -> bool {
+        self.exact_entries
+    }
+
+    /// First-order standard error of each patch's radiosity from the gather: per ray the
+    /// gathered value is `B_j` with probability `F_ij`, so `Var = sum_j F_ij B_j^2 - H^2` over
+    /// the ray-counted entries (entries from the exact kernel carry no sampling noise of the
+    /// rays), and `se(B_i) = rho_i sqrt(Var / N)`.
+    fn radiosity_std_error(
+        &self,
+        rows: &dyn FormFactorRows,
+        b: &[Rgb],
+        rho: &[Rgb],
+    ) -> Option<Vec<Rgb>> {
+        use rayon::prelude::*;
+        let exact = self.exact.as_ref().map(|(_, mask, _)| mask.as_slice());
+        let rays = self.params.rays_per_patch as f64;
+        Some(
+            (0..b.len())
+                .into_par_iter()
+                .map_init(Vec::new, |buffer, i| {
+                    let row: &[f64] = match rows.as_dense() {
+                        Some(m) => m.row(i),
+                        None => {
+                            buffer.resize(b.len(), 0.0);
+                            rows.row_into(i, buffer);
+                            buffer
+                        }
+                    };
+                    let mut first = [0.0; 3];
+                    let mut second = [0.0; 3];
+                    for (j, (f, bj)) in row.iter().zip(b).enumerate() {
+                        if *f == 0.0 || exact.is_some_and(|m| m[j]) {
+                            continue;
+                        }
+                        for c in 0..3 {
+                            first[c] += f * bj[c];
+                            second[c] += f * bj[c] * bj[c];
+                        }
+                    }
+                    Rgb::from_fn(|c| {
+                        rho[i][c] * ((second[c] - first[c] * first[c]).max(0.0) / rays).sqrt()
+                    })
+                })
+                .collect(),
+        )
     }
 }

@@ -98,7 +98,7 @@ impl Emitter {
                     patch: i as u32,
                     surface: mesh.patches[i].surface.0,
                     corners,
-                    emission: solved.emission[i],
+                    emission: solved.emission[i].into(),
                     cumulative,
                 }
             })
@@ -140,7 +140,7 @@ pub(crate) fn gather(
     let i = sp.patch as usize;
     let rho = solved.reflectance[i];
     let e_i = solved.emission[i];
-    out.radiance = e_i.map(|e| e / PI);
+    out.radiance = e_i.map(|e| e / PI).into();
     if rho.iter().all(|&r| r <= 0.0) {
         return out;
     }

@@ -52,10 +52,10 @@ impl SurfacePoint {
     }
 
     /// The barycentric interpolation of per-vertex `values` at this point.
-    pub fn interpolate(&self, values: &[[f64; 3]]) -> [f64; 3] {
+    pub fn interpolate<T: Copy + Into<[f64; 3]>>(&self, values: &[T]) -> [f64; 3] {
         let mut out = [0.0; 3];
         for (&c, &w) in self.corners.iter().zip(&self.weights) {
-            let x = values[c as usize];
+            let x: [f64; 3] = values[c as usize].into();
             for k in 0..3 {
                 out[k] += w * x[k];
             }
@@ -69,7 +69,7 @@ pub fn flat_radiance(solved: &Solved, sp: &SurfacePoint) -> [f64; 3] {
     if !sp.front {
         return [0.0; 3];
     }
-    solved.radiosity[sp.patch as usize].map(|b| b / PI)
+    solved.radiosity[sp.patch as usize].map(|b| b / PI).into()
 }
 
 /// Gouraud-shaded radiance: interpolated per-vertex radiosity over pi, clamped at 0 (0 on back

@@ -36,10 +36,11 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::color::Rgb;
 use crate::form_factor::{self, FormFactorKind, FormFactorParams};
-use crate::pipeline::{self, PipelineError};
+use crate::pipeline::{self, Meshed, NoProgress, PipelineError, SolveOptions};
 use crate::trace::TraceMesh;
-use solvers::{Problem, SolverKind, SolverOptions};
+use solvers::{Problem, SolverKind, SolverOptions, Storage};
 
 pub use cases::CaseId;
 pub use report::{to_csv, to_markdown, write_outputs};
@@ -216,22 +217,13 @@ pub fn grid(case: CaseId, quick: bool) -> (Vec<(MethodConfig, usize)>, Vec<Solve
 /// The solver `kind` with the study's stopping rule. Shooting stops on the unshot fraction of
 /// the emitted power, as the pipeline runs it (its true-residual check costs a pass over F).
 fn build_solver(kind: SolverKind, n: usize) -> Box<dyn solvers::Solver> {
-    let options = SolverOptions {
+    kind.build(&SolverOptions {
         tolerance: SOLVER_TOLERANCE,
         max_iterations: 1_000_000,
         max_shots: n.saturating_mul(100_000),
+        true_residual: false,
         ..SolverOptions::default()
-    };
-    match kind {
-        SolverKind::Shooting => Box::new(solvers::ShootingSolver {
-            tolerance: options.tolerance,
-            max_shots: options.max_shots,
-            cache_bytes: 0,
-            overshoot: false,
-            true_residual: false,
-        }),
-        _ => kind.build(&options),
-    }
+    })
 }
 
 /// One run of the grid: a case at one resolution, one method, one solver.
@@ -318,7 +310,7 @@ impl Study {
 
 /// Relative errors `(max, rms)` of `got` against `exact` over the entries with a truth and
 /// every channel where the truth is positive.
-fn relative_errors(got: &[[f64; 3]], exact: &[Option<[f64; 3]>]) -> (f64, f64, usize) {
+fn relative_errors(got: &[Rgb], exact: &[Option<[f64; 3]>]) -> (f64, f64, usize) {
     let (mut max, mut sum, mut count, mut entries) = (0.0f64, 0.0, 0usize, 0usize);
     for (g, e) in got.iter().zip(exact) {
         let Some(e) = e else { continue };
@@ -501,30 +493,41 @@ pub fn run_study(
                         source,
                     })
                 })?;
-            let trace = TraceMesh::new(&mesh);
+            let max_edge = inst.max_edge.iter().copied().fold(0.0, f64::max);
+            let meshed = Meshed::new(&inst.scene, mesh, max_edge)
+                .map_err(|source| fail("meshing", "")(source))?;
+            let mesh = &meshed.mesh;
+            let trace = TraceMesh::new(mesh);
             let mesh_s = t.elapsed().as_secs_f64();
-            let n = mesh.patches.len();
-            let (rho, emission) = pipeline::patch_materials(&inst.scene, &mesh);
-            let area: Vec<f64> = mesh.patches.iter().map(|p| p.area).collect();
-            let emitters: Vec<u32> = (0..n as u32)
-                .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
-                .collect();
-            let (exact_patch, exact_vertex) = cases::exact(case, &inst, &mesh);
+            let n = meshed.len();
+            let emitters = pipeline::emitting_patches(&meshed.emission);
+            let (exact_patch, exact_vertex) = cases::exact(case, &inst, mesh);
             for (config, limit) in &methods {
                 if n > *limit {
                     continue;
                 }
                 let label = config.label();
                 let t = Instant::now();
-                let method = form_factor::make_method(&config.params(), &mesh, &trace, &emitters)
+                let method = form_factor::make_method(&config.params(), mesh, &trace, &emitters)
                     .map_err(|e| fail(&label, "")(PipelineError::from(e)))?;
-                let (matrix, _) = form_factor::compute_dense(method.as_ref(), &|_| {});
-                drop(method);
+                // Every solver of the grid reads the same stored F.
+                let transport = pipeline::transport_stage(
+                    method.as_ref(),
+                    Storage::Stored,
+                    &SolveOptions::default(),
+                    &NoProgress,
+                )
+                .map_err(fail(&label, ""))?;
                 let setup_s = mesh_s + t.elapsed().as_secs_f64();
                 for &kind in &solvers {
                     let t = Instant::now();
-                    let problem = Problem::new(&matrix, &rho, &emission, &area)
-                        .map_err(|e| fail(&label, kind.name())(PipelineError::from(e)))?;
+                    let problem = Problem::new(
+                        &transport.factors,
+                        &meshed.reflectance,
+                        &meshed.emission,
+                        &meshed.area,
+                    )
+                    .map_err(|e| fail(&label, kind.name())(PipelineError::from(e)))?;
                     let solution = build_solver(kind, n)
                         .solve(&problem)
                         .map_err(|e| fail(&label, kind.name())(PipelineError::from(e)))?;
