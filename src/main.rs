@@ -535,16 +535,7 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
         &mut written,
     )?;
 
-    // Shooting without --true-residual reports its stopping quantity, the unshot fraction.
-    let unshot_only = options.solver == SolverKind::Shooting && !args.true_residual;
-    print_summary(
-        &scene,
-        &solved,
-        &timings,
-        &written,
-        &report_path,
-        unshot_only,
-    );
+    print_summary(&scene, &solved, &timings, &written, &report_path);
     println!("{render_line}");
     Ok(())
 }
@@ -672,12 +663,8 @@ fn run_sphereflake(args: &SphereflakeArgs) -> Result<()> {
 fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {
     let scene = load_scene(Some(&args.scene))?;
     let params = args.ff.params()?;
-    let max_edge = args
-        .max_edge
-        .or(scene.max_edge)
-        .or_else(|| (params.kind == FormFactorKind::Analytic).then_some(f64::INFINITY));
     let options = SolveOptions {
-        max_edge,
+        max_edge: args.max_edge,
         max_patches: args.ff.max_patches,
         form_factor: params,
         memory_budget: args.ff.memory_budget,
@@ -790,7 +777,6 @@ fn print_summary(
     t: &pipeline::Timings,
     written: &[PathBuf],
     report: &Path,
-    unshot_only: bool,
 ) {
     let e = &solved.energy;
     let sol = &solved.solution;
@@ -822,11 +808,7 @@ fn print_summary(
             ""
         },
     );
-    let residual_kind = if unshot_only {
-        "unshot fraction"
-    } else {
-        "relative residual"
-    };
+    let residual_kind = sol.residual_measure.label();
     println!(
         "solver: {}, {} iterations, {residual_kind} {:.2e}{}",
         solved.solver_name,

@@ -11,6 +11,7 @@ use crate::form_factor::{self, FormFactorParams};
 use crate::pipeline::{self, NoProgress, PipelineError, Progress, SolveOptions};
 use crate::scene::Scene;
 use crate::trace::TraceMesh;
+use solvers::Storage;
 
 /// Surface-to-surface view factors and their checks.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -35,6 +36,10 @@ pub struct ViewFactors {
 
 /// Computes the view factors between the surfaces of `scene`.
 ///
+/// Patches are made at `options.max_edge`, else the scene's `meshing.max_edge`; with neither,
+/// a method exact for whole polygons ([`form_factor::FormFactorKind::exact_for_whole_polygons`])
+/// takes every polygon whole, and other methods the pipeline's default.
+///
 /// # Errors
 /// [`PipelineError`] from meshing or the memory budget.
 pub fn view_factors(
@@ -43,22 +48,29 @@ pub fn view_factors(
     params: &FormFactorParams,
     progress: &dyn Progress,
 ) -> Result<ViewFactors, PipelineError> {
-    let (mesh, _max_edge) = pipeline::mesh_scene(scene, options)?;
-    let n = mesh.patches.len();
-    if n == 0 {
-        return Err(PipelineError::Empty {
-            scene: scene.name.clone(),
-        });
-    }
-    pipeline::check_dense_budget(n, pipeline::memory_budget(options))?;
+    let options = SolveOptions {
+        max_edge: options.max_edge.or(scene.max_edge).or_else(|| {
+            params
+                .kind
+                .exact_for_whole_polygons()
+                .then_some(f64::INFINITY)
+        }),
+        // Surface factors sum every patch entry: none may be dropped.
+        sparse_threshold: None,
+        ..options.clone()
+    };
+    let meshed = pipeline::mesh_stage(scene, &options)?;
+    let (mesh, n) = (&meshed.mesh, meshed.len());
     let t = std::time::Instant::now();
-    let trace = TraceMesh::new(&mesh);
-    let method = form_factor::make_method(params, &mesh, &trace, &[])?;
-    progress.begin("form factors", n as u64);
-    let (f, estimates) =
-        form_factor::compute_dense(method.as_ref(), &|d| progress.update(d as u64));
-    progress.end();
+    let trace = TraceMesh::new(mesh);
+    // Pure geometry: no emitters, so no entry is treated apart.
+    let method = form_factor::make_method(params, mesh, &trace, &[])?;
+    let transport =
+        pipeline::transport_stage(method.as_ref(), Storage::Stored, &options, progress)?;
+    let f = transport.factors.rows();
+    let estimates = &transport.estimates;
     let time_s = t.elapsed().as_secs_f64();
+    let mut row = vec![0.0; n];
 
     let s = scene.surfaces.len();
     let mut areas = vec![0.0; s];
@@ -66,7 +78,7 @@ pub fn view_factors(
     for (i, p) in mesh.patches.iter().enumerate() {
         let a = p.surface.0 as usize;
         areas[a] += p.area;
-        let row = f.row(i);
+        f.row_into(i, &mut row);
         for (j, q) in mesh.patches.iter().enumerate() {
             if row[j] != 0.0 {
                 power[a][q.surface.0 as usize] += p.area * row[j];

@@ -416,6 +416,7 @@ impl Solver for KrylovSolver {
             radiosity: run.x,
             iterations: run.iterations,
             residual,
+            residual_measure: crate::ResidualMeasure::TrueResidual,
             converged: run.verdict == Verdict::Converged && residual <= self.tolerance,
             history,
             notes,

@@ -41,8 +41,8 @@ pub use krylov::{KrylovMethod, KrylovSolver};
 pub use lu::{LuFactorization, LuFactors, LuSolver};
 pub use operator::{dot_row, DenseMatrix, FormFactorOperator, FormFactorRows};
 pub use problem::{
-    Control, NoObserver, Observer, PowerTotals, Problem, ProblemError, Solution, SolveError,
-    Solver, Storage,
+    Control, NoObserver, Observer, PowerTotals, Problem, ProblemError, ResidualMeasure, Solution,
+    SolveError, Solver, Storage,
 };
 pub use reciprocity::{enforce_reciprocity, reciprocity_deviation, ReciprocityReport};
 pub use rgb::Rgb;

@@ -433,6 +433,7 @@ impl Solver for LuSolver {
             radiosity,
             iterations: 1,
             residual,
+            residual_measure: crate::ResidualMeasure::TrueResidual,
             converged: residual.is_finite(),
             history: vec![residual],
             notes,

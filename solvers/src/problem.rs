@@ -124,8 +124,11 @@ pub struct Solution {
     pub radiosity: Vec<Rgb>,
     /// Sweeps, Krylov iterations, shots, or 1 for a direct solve.
     pub iterations: usize,
-    /// Final relative residual `max_c ||E - (I - rho F) B||_2 / ||E||_2` (0 when E = 0).
+    /// Final relative residual `max_c ||E - (I - rho F) B||_2 / ||E||_2` (0 when E = 0), or
+    /// what [`Solution::residual_measure`] says it is instead.
     pub residual: f64,
+    /// What `residual` measures.
+    pub residual_measure: ResidualMeasure,
     /// Whether the stopping rule was met (false: stopped at the cap, or by the observer).
     pub converged: bool,
     /// The relative residual after each iteration (for convergence plots).
@@ -138,6 +141,26 @@ pub struct Solution {
     /// The solver's own power bookkeeping, when it keeps one (shooting); otherwise the caller
     /// computes the balance from F and B.
     pub power: Option<PowerTotals>,
+}
+
+/// What a solution's `residual` measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ResidualMeasure {
+    /// The true relative residual of the returned B.
+    TrueResidual,
+    /// Progressive shooting's stopping quantity, unshot power over emitted power (the true
+    /// residual was not asked for).
+    UnshotFraction,
+}
+
+impl ResidualMeasure {
+    /// "relative residual" or "unshot fraction", as the summary prints it.
+    pub fn label(self) -> &'static str {
+        match self {
+            ResidualMeasure::TrueResidual => "relative residual",
+            ResidualMeasure::UnshotFraction => "unshot fraction",
+        }
+    }
 }
 
 /// What an observer tells the solver to do next.

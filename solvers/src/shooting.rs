@@ -29,7 +29,7 @@ use std::time::Instant;
 
 use crate::operator::FormFactorRows;
 use crate::problem::{
-    Control, Observer, PowerTotals, Problem, Solution, SolveError, Solver, Storage,
+    Control, Observer, PowerTotals, Problem, ResidualMeasure, Solution, SolveError, Solver, Storage,
 };
 use crate::reciprocity::reciprocity_deviation;
 use crate::util::{check_finite, check_operator_finite, check_tolerance, true_residual};
@@ -454,19 +454,23 @@ impl ShootingSolver {
         }
         let radiosity = shooter.b;
         check_finite(&radiosity)?;
-        let residual = if self.true_residual {
-            true_residual(problem, &radiosity)
+        let (residual, residual_measure) = if self.true_residual {
+            (
+                true_residual(problem, &radiosity),
+                ResidualMeasure::TrueResidual,
+            )
         } else {
             notes.push(
                 "true residual not computed (residual reports the unshot fraction)".to_string(),
             );
-            report.unshot_fraction
+            (report.unshot_fraction, ResidualMeasure::UnshotFraction)
         };
         Ok((
             Solution {
                 radiosity,
                 iterations: report.shots,
                 residual,
+                residual_measure,
                 converged,
                 history,
                 notes,

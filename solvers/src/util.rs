@@ -210,6 +210,7 @@ impl<'o> Monitor<'o> {
             radiosity,
             iterations: sweeps,
             residual: *history.last().unwrap_or(&0.0),
+            residual_measure: crate::ResidualMeasure::TrueResidual,
             converged: verdict == Verdict::Converged,
             history,
             notes,

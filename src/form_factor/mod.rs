@@ -134,6 +134,14 @@ pub enum FormFactorKind {
     Analytic,
 }
 
+impl FormFactorKind {
+    /// Whether the method is exact for a pair of whole polygons (up to its stated visibility
+    /// error), so that view factors between surfaces need no subdivision: the analytic kernel.
+    pub fn exact_for_whole_polygons(self) -> bool {
+        self == FormFactorKind::Analytic
+    }
+}
+
 impl std::str::FromStr for FormFactorKind {
     type Err = String;
 
