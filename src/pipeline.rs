@@ -65,7 +65,7 @@ impl Default for SolveOptions {
             max_patches: DEFAULT_MAX_PATCHES,
             crease_angle_deg: DEFAULT_CREASE_DEG,
             form_factor: FormFactorParams::default(),
-            solver: SolverKind::GaussSeidel,
+            solver: SolverKind::default(),
             solver_options: SolverOptions::default(),
             memory_budget: None,
             sparse_threshold: None,

@@ -33,3 +33,5 @@ mod normals;
 mod two_pass;
 // Convergence studies on analytic cases: outputs written, orders in their bands.
 mod study;
+// The shape of the code: what ARCHITECTURE.md says each crate does and does not do.
+mod architecture;

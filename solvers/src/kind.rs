@@ -10,11 +10,13 @@ use crate::lu::LuSolver;
 use crate::problem::Solver;
 use crate::shooting::ShootingSolver;
 
-/// A solver by name (`--solver lu|jacobi|gauss-seidel|shooting|krylov`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// A solver by name (`--solver lu|jacobi|gauss-seidel|shooting|krylov`); the default is
+/// Gauss-Seidel (fast on stored F, no factorisation, converges for any rho < 1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum SolverKind {
     Lu,
     Jacobi,
+    #[default]
     GaussSeidel,
     Shooting,
     Krylov,
@@ -29,6 +31,11 @@ impl SolverKind {
         SolverKind::Shooting,
         SolverKind::Krylov,
     ];
+
+    /// The names of [`SolverKind::ALL`], comma-separated (for help and error texts).
+    pub fn names() -> String {
+        SolverKind::ALL.map(SolverKind::name).join(", ")
+    }
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
@@ -94,7 +101,7 @@ impl fmt::Display for SolverKind {
 
 /// An unknown solver name.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown solver {0:?} (expected lu, jacobi, gauss-seidel, shooting or krylov)")]
+#[error("unknown solver {0:?} (expected one of {names})", names = SolverKind::names())]
 pub struct UnknownSolver(pub String);
 
 impl FromStr for SolverKind {
