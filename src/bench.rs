@@ -474,9 +474,7 @@ fn rows_with_error(
 
 fn emitting_patches(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<u32> {
     let (_, emission) = pipeline::patch_materials(scene, mesh);
-    (0..mesh.patches.len() as u32)
-        .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
-        .collect()
+    crate::light::emitting_patches(&emission)
 }
 
 #[cfg(test)]

@@ -315,9 +315,7 @@ pub fn solve_scene(
 
     let t = Instant::now();
     let trace = TraceMesh::new(&mesh);
-    let emitters: Vec<u32> = (0..n as u32)
-        .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
-        .collect();
+    let emitters = crate::light::emitting_patches(&emission);
     let method = form_factor::make_method(&options.form_factor, &mesh, &trace, &emitters)?;
     let on_demand = options.solver == SolverKind::Shooting;
     let (stored, estimates) = if on_demand {

@@ -1,5 +1,7 @@
 //! Reference radiosity by Monte Carlo path tracing: an independent check of the
-//! finite-element pipeline that uses only geometry and ray queries (no form factors, no solver).
+//! finite-element pipeline. It shares only the light sources ([`crate::light::Emitters`], its
+//! next-event samples) and the ray tracer ([`RayScene`]) with the pipeline: no form factors, no
+//! solver.
 //!
 //! For patch i the patch-average radiosity is `B_i = E_i + rho_i H̄_i`, with `H̄_i` the
 //! irradiance averaged over the patch area. The irradiance at a point is estimated by a
@@ -37,10 +39,11 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DVec2, DVec3};
-use meshing::{Mesh, MeshError, MeshOptions, Patch, SurfaceFaces};
+use meshing::{Mesh, MeshError, MeshOptions, SurfaceFaces};
 use rayon::prelude::*;
 
-use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
+use crate::light::{Emitters, LightSource};
+use crate::sampling::{cosine_hemisphere, orthonormal_basis, PatchSampler, Pcg32};
 use crate::scene::Scene;
 use crate::trace::{offset_ray_origin, Ray, TraceMesh, OFFSET_ULPS};
 
@@ -433,60 +436,6 @@ pub fn surface_reference(
     })
 }
 
-/// The emitting patches, sampled in proportion to their power `A_j max_c E_j`.
-struct Emitters {
-    /// (patch, emission) of each emitter.
-    patches: Vec<(u32, [f64; 3])>,
-    /// Cumulative power fractions, ending at 1.
-    cdf: Vec<f64>,
-    /// Per mesh patch: the probability of picking it (0 for non-emitters).
-    pick_probability: Vec<f64>,
-}
-
-impl Emitters {
-    fn new(mesh: &Mesh, emission: &[[f64; 3]]) -> Emitters {
-        let mut patches = Vec::new();
-        let mut cdf = Vec::new();
-        let mut total = 0.0;
-        for (i, (p, e)) in mesh.patches.iter().zip(emission).enumerate() {
-            let w = p.area * e.iter().copied().fold(0.0, f64::max);
-            if w > 0.0 {
-                total += w;
-                patches.push((i as u32, *e));
-                cdf.push(total);
-            }
-        }
-        for c in &mut cdf {
-            *c /= total;
-        }
-        if let Some(last) = cdf.last_mut() {
-            *last = 1.0;
-        }
-        let mut pick_probability = vec![0.0; mesh.patches.len()];
-        for (k, &(j, _)) in patches.iter().enumerate() {
-            pick_probability[j as usize] = cdf[k] - if k == 0 { 0.0 } else { cdf[k - 1] };
-        }
-        Emitters {
-            patches,
-            cdf,
-            pick_probability,
-        }
-    }
-
-    /// Picks emitter k from `u.x`, returning k, its selection probability and `u` with `u.x`
-    /// rescaled to [0, 1) inside the chosen interval (so strata of `u` stay strata).
-    fn pick(&self, u: DVec2) -> (usize, f64, DVec2) {
-        let k = self
-            .cdf
-            .partition_point(|&c| c <= u.x)
-            .min(self.cdf.len() - 1);
-        let lo = if k == 0 { 0.0 } else { self.cdf[k - 1] };
-        let p = self.cdf[k] - lo;
-        let ux = ((u.x - lo) / p).clamp(0.0, 1.0 - f64::EPSILON);
-        (k, p, DVec2::new(ux, u.y))
-    }
-}
-
 struct Tracer<'a, R: ?Sized> {
     mesh: &'a Mesh,
     reflectance: &'a [[f64; 3]],
@@ -499,13 +448,14 @@ struct Tracer<'a, R: ?Sized> {
 impl<R: RayScene + ?Sized> Tracer<'_, R> {
     fn patch(&self, p: u32, emission: [f64; 3], samples: usize, seed: u64) -> ReferenceEstimate {
         let rho = self.reflectance[p as usize];
-        if rho == [0.0; 3] || self.emitters.patches.is_empty() {
+        if rho == [0.0; 3] || self.emitters.is_empty() {
             return ReferenceEstimate {
                 radiosity: emission,
                 std_error: [0.0; 3],
             };
         }
         let patch = &self.mesh.patches[p as usize];
+        let sampler = PatchSampler::new(&self.mesh.patch_polygon(p as usize));
         let mut rng = Pcg32::new(seed, p as u64);
         let m = (samples as f64).sqrt() as usize;
         let m = if (m + 1) * (m + 1) <= samples {
@@ -522,7 +472,7 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
             let u_pos = jittered(stratified.then_some(k), m, &mut rng);
             let u_dir = jittered(stratified.then(|| dir_strata[k] as usize), m, &mut rng);
             let u_light = jittered(stratified.then(|| light_strata[k] as usize), m, &mut rng);
-            let x = point_on_patch(self.mesh, patch, u_pos);
+            let x = sampler.point(u_pos);
             acc.push(self.irradiance(x, patch.normal, u_dir, u_light, &mut rng));
         }
         let (mean, var) = acc.finish();
@@ -571,7 +521,7 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
                 break;
             }
             let y_patch = &self.mesh.patches[hit.patch as usize];
-            let p_pick = self.emitters.pick_probability[hit.patch as usize];
+            let p_pick = self.emitters.pick_probability(hit.patch);
             let cos_y = -y_patch.normal.dot(dir);
             if p_pick > 0.0 && cos_y > 0.0 {
                 // Emission found by the cosine-weighted direction: estimate pi L = E, weighted
@@ -604,10 +554,11 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
     /// `E_j cos θ_x cos θ_y / (π r²) · V / pdf(y)`, `pdf(y) = P(j) / A_j`, times the MIS weight
     /// against the cosine-weighted direction.
     fn direct(&self, x: DVec3, n: DVec3, u: DVec2) -> [f64; 3] {
-        let (k, p_pick, u) = self.emitters.pick(u);
-        let (j, e) = self.emitters.patches[k];
-        let light = &self.mesh.patches[j as usize];
-        let y = point_on_patch(self.mesh, light, u);
+        let Some(sample) = self.emitters.sample(u) else {
+            return [0.0; 3];
+        };
+        let (y, e) = (sample.target.point, sample.radiant);
+        let light_normal = sample.normal.unwrap_or(DVec3::ZERO);
         let d = y - x;
         let r2 = d.length_squared();
         if r2 <= 0.0 {
@@ -616,7 +567,7 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
         let r = r2.sqrt();
         let w = d / r;
         let cos_x = n.dot(w);
-        let cos_y = -light.normal.dot(w);
+        let cos_y = -light_normal.dot(w);
         if cos_x <= 0.0 || cos_y <= 0.0 {
             return [0.0; 3];
         }
@@ -627,7 +578,8 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
         if t_max > 0.0 && self.rays.occluded(origin, w, t_max) {
             return [0.0; 3];
         }
-        let p_light = p_pick / light.area * r2 / cos_y;
+        // `pdf = P(j) / A_j`: the area density, turned into a solid-angle density.
+        let p_light = sample.pdf * r2 / cos_y;
         let p_dir = cos_x / std::f64::consts::PI;
         let g = power_heuristic(p_light, p_dir) * cos_x / (std::f64::consts::PI * p_light);
         [e[0] * g, e[1] * g, e[2] * g]
@@ -642,27 +594,6 @@ fn power_heuristic(a: f64, b: f64) -> f64 {
         a2 / (a2 + b2)
     } else {
         0.0
-    }
-}
-
-/// The uniform point on a convex patch for `u` in [0,1)²: `u.x` picks a fan triangle by
-/// area and is rescaled inside it, so strata of `u` map to strata of equal area.
-fn point_on_patch(mesh: &Mesh, patch: &Patch, u: DVec2) -> DVec3 {
-    let v = |k: usize| mesh.vertices[patch.corners[k] as usize];
-    let (v0, v1, v2) = (v(0), v(1), v(2));
-    if patch.corner_count < 4 {
-        return uniform_triangle(u, v0, v1, v2);
-    }
-    let v3 = v(3);
-    let a0 = (v1 - v0).cross(v2 - v0).length();
-    let a1 = (v2 - v0).cross(v3 - v0).length();
-    let f = a0 / (a0 + a1);
-    if u.x < f {
-        let ux = (u.x / f).min(1.0 - f64::EPSILON);
-        uniform_triangle(DVec2::new(ux, u.y), v0, v1, v2)
-    } else {
-        let ux = ((u.x - f) / (1.0 - f)).clamp(0.0, 1.0 - f64::EPSILON);
-        uniform_triangle(DVec2::new(ux, u.y), v0, v2, v3)
     }
 }
 
@@ -717,7 +648,7 @@ impl Welford {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshing::SurfaceId;
+    use meshing::{Patch, SurfaceId};
 
     /// Appends the rectangle `origin + s eu + t ev`, `s, t` in [0,1], as an `nu × nv` grid of
     /// quads facing `eu × ev`, as surface `surface`.

@@ -104,6 +104,109 @@ pub fn uniform_triangle(u: DVec2, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
     a * b0 + b * b1 + c * (1.0 - b0 - b1)
 }
 
+/// Points of a convex patch (planar, corners in order), the one point-on-patch sampler of the
+/// crate: the fan triangles `(c_0, c_k, c_k+1)` with their cumulative area fractions.
+///
+/// [`PatchSampler::point`] is area-uniform and keeps strata: `u.x` picks a triangle by area and
+/// is rescaled inside it, so strata of `u` map to strata of equal area. [`PatchSampler::point_in`]
+/// with [`PatchSampler::triangle_at`] draws the triangle from a number of its own.
+/// [`PatchSampler::point_with_density`] is the bilinear map of a quad with its Jacobian.
+#[derive(Clone, Debug)]
+pub struct PatchSampler {
+    corners: Vec<DVec3>,
+    /// Cumulative area fraction of each fan triangle, the last exactly 1 (NaN for a patch of
+    /// zero area).
+    cumulative: Vec<f64>,
+    area: f64,
+}
+
+impl PatchSampler {
+    /// The sampler of the convex polygon `corners` (at least 3).
+    pub fn new(corners: &[DVec3]) -> PatchSampler {
+        let areas: Vec<f64> = (1..corners.len() - 1)
+            .map(|k| {
+                0.5 * (corners[k] - corners[0])
+                    .cross(corners[k + 1] - corners[0])
+                    .length()
+            })
+            .collect();
+        let area: f64 = areas.iter().sum();
+        let mut acc = 0.0;
+        let cumulative = areas
+            .iter()
+            .map(|a| {
+                acc += a;
+                acc / area
+            })
+            .collect();
+        PatchSampler {
+            corners: corners.to_vec(),
+            cumulative,
+            area,
+        }
+    }
+
+    /// The corners, in order.
+    pub fn corners(&self) -> &[DVec3] {
+        &self.corners
+    }
+
+    /// The area (sum of the fan triangles' areas).
+    pub fn area(&self) -> f64 {
+        self.area
+    }
+
+    /// The fan triangle that `pick` in [0, 1) falls in, by area.
+    pub fn triangle_at(&self, pick: f64) -> usize {
+        self.cumulative
+            .partition_point(|&c| c <= pick)
+            .min(self.cumulative.len() - 1)
+    }
+
+    /// The uniform point of fan triangle `k` for `u` in [0,1)^2 ([`uniform_triangle`]).
+    pub fn point_in(&self, k: usize, u: DVec2) -> DVec3 {
+        uniform_triangle(u, self.corners[0], self.corners[k + 1], self.corners[k + 2])
+    }
+
+    /// The area-uniform point for `u` in [0,1)^2: `u.x` picks the fan triangle and is rescaled
+    /// to [0, 1) inside its interval, so strata of `u` stay strata of equal area.
+    pub fn point(&self, u: DVec2) -> DVec3 {
+        if self.cumulative.len() == 1 {
+            return self.point_in(0, u);
+        }
+        let k = self.triangle_at(u.x);
+        let lo = if k == 0 { 0.0 } else { self.cumulative[k - 1] };
+        let width = self.cumulative[k] - lo;
+        let ux = if width > 0.0 {
+            ((u.x - lo) / width).clamp(0.0, 1.0 - f64::EPSILON)
+        } else {
+            0.0
+        };
+        self.point_in(k, DVec2::new(ux, u.y))
+    }
+
+    /// An area-uniform point from three draws of `rng`: the triangle, then the point in it.
+    pub fn point_random(&self, rng: &mut Pcg32) -> DVec3 {
+        let k = self.triangle_at(rng.next_f64());
+        self.point_in(k, DVec2::new(rng.next_f64(), rng.next_f64()))
+    }
+
+    /// A point for `u` in [0,1)^2 with its area density up to a constant factor of the patch:
+    /// a quad's bilinear map with its Jacobian `|dp/du x dp/dv|` (so a jittered grid of `u`
+    /// stays a grid of the quad), an area-uniform point (density 1) otherwise.
+    pub fn point_with_density(&self, u: DVec2) -> (DVec3, f64) {
+        if let [a, b, c, d] = self.corners[..] {
+            let (u, v) = (u.x, u.y);
+            let p = (1.0 - u) * (1.0 - v) * a + u * (1.0 - v) * b + u * v * c + (1.0 - u) * v * d;
+            let du = (1.0 - v) * (b - a) + v * (c - d);
+            let dv = (1.0 - u) * (d - a) + u * (c - b);
+            (p, du.cross(dv).length())
+        } else {
+            (self.point(u), 1.0)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,5 +260,59 @@ mod tests {
             .collect();
         assert_ne!(a, b);
         assert_eq!(a, a2);
+    }
+
+    #[test]
+    fn patch_sampler_is_area_uniform_and_keeps_strata() {
+        // A quad whose fan triangles have areas 1 and 3 (total 4).
+        let q = [
+            DVec3::ZERO,
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 2.0, 0.0),
+            DVec3::new(-2.0, 2.0, 0.0),
+        ];
+        let s = PatchSampler::new(&q);
+        assert_eq!(s.area(), 4.0);
+        assert_eq!((s.triangle_at(0.2499), s.triangle_at(0.25)), (0, 1));
+        // The first quarter of u.x covers the first triangle, the rest the second.
+        let in_first = |p: DVec3| p.x >= 0.0 && p.y <= 2.0 * p.x + 1e-12;
+        assert!(in_first(s.point(DVec2::new(0.2, 0.7))));
+        assert!(!in_first(s.point(DVec2::new(0.3, 0.7))));
+        // The mean of stratified points is the area centroid.
+        let centroid = (1.0 * (q[0] + q[1] + q[2]) + 3.0 * (q[0] + q[2] + q[3])) / 12.0;
+        let m = 64;
+        let mut mean = DVec3::ZERO;
+        for i in 0..m {
+            for j in 0..m {
+                let u = DVec2::new((i as f64 + 0.5) / m as f64, (j as f64 + 0.5) / m as f64);
+                mean += s.point(u) / (m * m) as f64;
+            }
+        }
+        assert!((mean - centroid).length() < 1e-3, "{mean} vs {centroid}");
+        // A triangle passes u through unchanged.
+        let t = PatchSampler::new(&q[..3]);
+        let u = DVec2::new(1.0 - 0.5 * f64::EPSILON, 0.5);
+        assert_eq!(t.point(u), uniform_triangle(u, q[0], q[1], q[2]));
+    }
+
+    #[test]
+    fn bilinear_density_integrates_to_the_area() {
+        // A trapezoid: the mean of the Jacobian over the unit square is its area, 2.
+        let q = [
+            DVec3::ZERO,
+            DVec3::new(3.0, 0.0, 0.0),
+            DVec3::new(2.0, 1.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+        ];
+        let s = PatchSampler::new(&q);
+        let m = 32;
+        let mut mean = 0.0;
+        for i in 0..m {
+            for j in 0..m {
+                let u = DVec2::new((i as f64 + 0.5) / m as f64, (j as f64 + 0.5) / m as f64);
+                mean += s.point_with_density(u).1 / (m * m) as f64;
+            }
+        }
+        assert!((mean - 2.0).abs() < 1e-12, "{mean}");
     }
 }

@@ -38,7 +38,7 @@ use glam::{DVec2, DVec3};
 use meshing::Mesh;
 
 use super::{FormFactorMethod, RowEstimate};
-use crate::sampling::{uniform_triangle, Pcg32};
+use crate::sampling::{PatchSampler, Pcg32};
 use crate::trace::TraceMesh;
 
 /// Newell's normal scaled by twice the polygon's area.
@@ -628,41 +628,6 @@ fn contour_quadrature(a: &[DVec3], b: &[DVec3], tol: f64) -> (f64, f64) {
     (total * norm, err * norm.abs())
 }
 
-/// Uniform points on a convex polygon from `u` in [0,1)^2: `u.x` picks a fan triangle by area
-/// (and is rescaled within it), so stratification of `u` carries over.
-fn polygon_point(polygon: &[DVec3], cdf: &[f64], u: DVec2) -> DVec3 {
-    let total = *cdf.last().unwrap_or(&0.0);
-    let target = u.x * total;
-    let k = cdf.partition_point(|&c| c <= target).min(cdf.len() - 1);
-    let lo = if k == 0 { 0.0 } else { cdf[k - 1] };
-    let width = cdf[k] - lo;
-    let ux = if width > 0.0 {
-        ((target - lo) / width).clamp(0.0, 1.0 - f64::EPSILON)
-    } else {
-        0.0
-    };
-    uniform_triangle(
-        DVec2::new(ux, u.y),
-        polygon[0],
-        polygon[k + 1],
-        polygon[k + 2],
-    )
-}
-
-/// Cumulative areas of the fan triangles of a polygon.
-fn fan_cdf(polygon: &[DVec3]) -> Vec<f64> {
-    let mut acc = 0.0;
-    (1..polygon.len() - 1)
-        .map(|k| {
-            acc += 0.5
-                * (polygon[k] - polygon[0])
-                    .cross(polygon[k + 1] - polygon[0])
-                    .length();
-            acc
-        })
-        .collect()
-}
-
 /// The point-pair kernel `A_b cos_a cos_b / (pi r^2)` (front sides only).
 fn pair_kernel(x: DVec3, na: DVec3, y: DVec3, nb: DVec3, area_b: f64) -> f64 {
     let d = y - x;
@@ -693,7 +658,7 @@ pub fn polygon_to_polygon_mc(a: &[DVec3], b: &[DVec3], samples: usize, seed: u64
         return (0.0, 0.0);
     }
     let (na, nb) = (va.normalize(), vb.normalize());
-    let (cdf_a, cdf_b) = (fan_cdf(a), fan_cdf(b));
+    let (sa, sb) = (PatchSampler::new(a), PatchSampler::new(b));
     let mut rng = Pcg32::new(seed, 0);
     let pairs = samples / 2;
     let strata = (2 * pairs) as f64;
@@ -702,8 +667,8 @@ pub fn polygon_to_polygon_mc(a: &[DVec3], b: &[DVec3], samples: usize, seed: u64
         let mut f = [0.0; 2];
         for (k, fk) in f.iter_mut().enumerate() {
             let ux = ((2 * h + k) as f64 + rng.next_f64()) / strata;
-            let x = polygon_point(a, &cdf_a, DVec2::new(ux, rng.next_f64()));
-            let y = polygon_point(b, &cdf_b, DVec2::new(rng.next_f64(), rng.next_f64()));
+            let x = sa.point(DVec2::new(ux, rng.next_f64()));
+            let y = sb.point(DVec2::new(rng.next_f64(), rng.next_f64()));
             *fk = pair_kernel(x, na, y, nb, area_b);
         }
         sum += f[0] + f[1];
@@ -800,7 +765,7 @@ impl<'a> Analytic<'a> {
         let mut rng = Pcg32::new(self.params.seed, lo as u64 * n + hi as u64);
         let k = ((self.params.visibility_samples.max(1) as f64).sqrt() as usize).max(1);
         let rays = k * k;
-        let (cdf_lo, cdf_hi) = (fan_cdf(plo), fan_cdf(phi));
+        let (s_lo, s_hi) = (PatchSampler::new(plo), PatchSampler::new(phi));
         // Strata on both ends, paired through a random permutation.
         let mut perm: Vec<usize> = (0..rays).collect();
         for s in (1..rays).rev() {
@@ -814,8 +779,8 @@ impl<'a> Analytic<'a> {
         };
         let mut clear = 0usize;
         for (s, &t) in perm.iter().enumerate() {
-            let p = polygon_point(plo, &cdf_lo, stratum(s, &mut rng));
-            let q = polygon_point(phi, &cdf_hi, stratum(t, &mut rng));
+            let p = s_lo.point(stratum(s, &mut rng));
+            let q = s_hi.point(stratum(t, &mut rng));
             if self.trace.visible(p, lo as u32, q, hi as u32) {
                 clear += 1;
             }

@@ -29,11 +29,11 @@
 //! directions come from a second `k x k` grid of strata, permuted (a Latin-style pairing), which
 //! stratifies both the position and the direction marginals (Shirley 1991).
 
-use glam::{DVec2, DVec3};
+use glam::DVec2;
 
 use super::analytic::Analytic;
 use super::{FormFactorMethod, RowEstimate};
-use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
+use crate::sampling::{cosine_hemisphere, orthonormal_basis, PatchSampler, Pcg32};
 use crate::trace::{Ray, TraceMesh};
 use meshing::Mesh;
 
@@ -113,16 +113,7 @@ impl<'a> MonteCarlo<'a> {
     pub fn row_with_stats(&self, i: usize, out: &mut [f64]) -> (RowEstimate, MonteCarloRowStats) {
         let n_rays = self.params.rays_per_patch;
         let patch = &self.mesh.patches[i];
-        let v = &self.mesh.vertices;
-        let tris: Vec<[DVec3; 3]> = patch
-            .triangles()
-            .map(|t| [v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]])
-            .collect();
-        let areas: Vec<f64> = tris
-            .iter()
-            .map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
-            .collect();
-        let total: f64 = areas.iter().sum();
+        let sampler = PatchSampler::new(&self.mesh.patch_polygon(i));
         let normal = patch.normal;
         let (tangent, bitangent) = orthonormal_basis(normal);
         let mut rng = Pcg32::new(self.params.seed, i as u64);
@@ -158,7 +149,7 @@ impl<'a> MonteCarlo<'a> {
                     DVec2::new(rng.next_f64(), rng.next_f64()),
                 )
             };
-            let origin = point_on_fan(&tris, &areas, total, up);
+            let origin = sampler.point(up);
             let local = cosine_hemisphere(ud);
             let dir = (tangent * local.x + bitangent * local.y + normal * local.z).normalize();
             let ray = Ray {
@@ -210,20 +201,6 @@ impl<'a> MonteCarlo<'a> {
             stats,
         )
     }
-}
-
-/// A point on a fan of triangles from stratum coordinates `u` in [0,1)^2: `u.x` picks the
-/// triangle by area and is rescaled into it, so equal-area strata stay equal-area.
-fn point_on_fan(tris: &[[DVec3; 3]], areas: &[f64], total: f64, u: DVec2) -> DVec3 {
-    let mut x = u.x * total;
-    let mut k = 0;
-    while k + 1 < tris.len() && x >= areas[k] {
-        x -= areas[k];
-        k += 1;
-    }
-    let ux = (x / areas[k]).clamp(0.0, 1.0 - f64::EPSILON);
-    let t = &tris[k];
-    uniform_triangle(DVec2::new(ux, u.y), t[0], t[1], t[2])
 }
 
 impl FormFactorMethod for MonteCarlo<'_> {

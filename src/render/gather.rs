@@ -51,72 +51,10 @@ use glam::{DVec2, DVec3};
 
 use super::gouraud::SurfacePoint;
 use super::{RenderOptions, Sample, Tracer};
-use crate::form_factor::analytic::point_to_polygon;
+use crate::light::{Emitters, Irradiance, LightSource, PointLights, Receiver};
 use crate::pipeline::Solved;
-use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
-use crate::scene::PointLight;
+use crate::sampling::{cosine_hemisphere, orthonormal_basis, Pcg32};
 use crate::trace::Ray;
-
-/// An emitting patch, ready for sampling.
-#[derive(Clone, Debug)]
-pub(crate) struct Emitter {
-    pub patch: u32,
-    /// The scene surface the patch meshes (emitters of one surface are contiguous and share
-    /// one material).
-    pub surface: u32,
-    pub corners: Vec<DVec3>,
-    pub emission: [f64; 3],
-    /// Fan triangles `(c0, c_k, c_k+1)` and their cumulative area fractions.
-    pub cumulative: Vec<f64>,
-}
-
-impl Emitter {
-    /// The emitting patches of `solved` (any channel of emission > 0).
-    pub fn all(solved: &Solved) -> Vec<Emitter> {
-        let mesh = &solved.mesh;
-        (0..mesh.patches.len())
-            .filter(|&i| solved.emission[i].iter().any(|&e| e > 0.0))
-            .map(|i| {
-                let corners = mesh.patch_polygon(i);
-                let areas: Vec<f64> = (1..corners.len() - 1)
-                    .map(|k| {
-                        0.5 * (corners[k] - corners[0])
-                            .cross(corners[k + 1] - corners[0])
-                            .length()
-                    })
-                    .collect();
-                let total: f64 = areas.iter().sum();
-                let mut acc = 0.0;
-                let cumulative = areas
-                    .iter()
-                    .map(|a| {
-                        acc += a;
-                        acc / total
-                    })
-                    .collect();
-                Emitter {
-                    patch: i as u32,
-                    surface: mesh.patches[i].surface.0,
-                    corners,
-                    emission: solved.emission[i],
-                    cumulative,
-                }
-            })
-            .collect()
-    }
-
-    /// A uniform point of the patch.
-    pub fn sample(&self, rng: &mut Pcg32) -> DVec3 {
-        let pick = rng.next_f64();
-        let k = self
-            .cumulative
-            .iter()
-            .position(|&c| pick < c)
-            .unwrap_or(self.cumulative.len() - 1);
-        let u = DVec2::new(rng.next_f64(), rng.next_f64());
-        uniform_triangle(u, self.corners[0], self.corners[k + 1], self.corners[k + 2])
-    }
-}
 
 /// The final-gather radiance at surface point `sp` (seen from a primary ray), with its
 /// estimated variance and the rays it cast.
@@ -124,8 +62,8 @@ impl Emitter {
 pub(crate) fn gather(
     solved: &Solved,
     trace: &Tracer,
-    emitters: &[Emitter],
-    lights: &[PointLight],
+    emitters: &Emitters,
+    lights: &PointLights,
     sees_light: &dyn Fn(usize) -> bool,
     options: &RenderOptions,
     sp: &SurfacePoint,
@@ -149,71 +87,26 @@ pub(crate) fn gather(
     let n = shading_normal.unwrap_or(geometric);
     let x = sp.point;
 
-    let mut h_direct = [0.0; 3];
-    let mut var_direct = [0.0; 3];
-    let mut cumulative: Vec<f64> = Vec::new();
-    // One emitting surface at a time: its patches' exact factors, and S shadow rays spread
-    // over them in proportion to those factors (stratified), to uniform points of each.
-    for group in emitters.chunk_by(|a, b| a.surface == b.surface && a.emission == b.emission) {
-        cumulative.clear();
-        let mut total = 0.0;
-        for em in group {
-            if em.patch != sp.patch {
-                total += point_to_polygon(x, n, &em.corners).max(0.0);
-            }
-            cumulative.push(total);
-        }
-        if total <= 0.0 {
-            continue;
-        }
-        let (mut visible, mut valid) = (0u32, 0u32);
-        for k in 0..shadow_rays {
-            let u = (f64::from(k) + rng.next_f64()) / f64::from(shadow_rays) * total;
-            let pick = cumulative.partition_point(|&c| c <= u).min(group.len() - 1);
-            let em = &group[pick];
-            let q = em.sample(rng);
-            // Points behind x's tangent plane carry no weight in F: they do not count.
-            if (q - x).dot(n) <= 0.0 {
-                continue;
-            }
-            valid += 1;
-            out.shadow_rays += 1;
-            if trace.visible(x, sp.patch, q, em.patch) {
-                visible += 1;
-            }
-        }
-        let p = if valid == 0 {
-            1.0
-        } else {
-            f64::from(visible) / f64::from(valid)
-        };
-        let noise = if valid > 1 {
-            p * (1.0 - p) / f64::from(valid - 1)
-        } else {
-            0.0
-        };
-        for c in 0..3 {
-            let k = group[0].emission[c] * total;
-            h_direct[c] += k * p;
-            var_direct[c] += k * k * noise;
-        }
-    }
-
-    // Point lights: exact irradiance I cos / r^2 behind one shadow ray (a hard shadow; the
-    // caller's `sees_light(index)` casts it, decides what occludes and counts the ray).
-    for (index, light) in lights.iter().enumerate() {
-        let d = light.position - x;
-        let r2 = d.length_squared();
-        let cos = n.dot(d) / r2.sqrt();
-        if cos.is_nan() || cos <= 0.0 || d.dot(geometric) <= 0.0 {
-            continue;
-        }
-        if sees_light(index) {
-            for (h, i) in h_direct.iter_mut().zip(light.intensity.0) {
-                *h += i * cos / r2;
-            }
-        }
-    }
+    // The light sources in turn, adding up in one estimate: the emitting surfaces (exact
+    // factors, S shadow rays each), then the point lights (I cos / r^2 behind the caller's
+    // `sees_light(index)`, which decides what occludes and counts its feelers once per hit).
+    let at = Receiver {
+        point: x,
+        normal: n,
+        geometric,
+        patch: Some(sp.patch),
+    };
+    let mut direct = Irradiance::default();
+    emitters.add_irradiance(
+        &at,
+        shadow_rays,
+        &mut |q| trace.visible(x, sp.patch, q.point, q.patch.unwrap_or(sp.patch)),
+        rng,
+        &mut direct,
+    );
+    out.shadow_rays += direct.shadow_rays;
+    lights.add_irradiance(&at, 1, &mut |q| sees_light(q.element), rng, &mut direct);
+    let (h_direct, var_direct) = (direct.value, direct.variance);
 
     let (t, b) = orthonormal_basis(n);
     let (rows, cols) = strata(gather_rays);

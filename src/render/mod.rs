@@ -66,7 +66,7 @@ use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
 use crate::trace::{Hit, Ray, TraceMesh, OFFSET_ULPS};
-use gather::Emitter;
+use crate::light::Emitters;
 
 /// Side of the square tiles rendered in parallel, pixels.
 pub const TILE: u32 = 16;
@@ -449,7 +449,7 @@ pub struct Renderer<'a> {
     scene: &'a Scene,
     solved: &'a Solved,
     trace: Tracer,
-    emitters: Vec<Emitter>,
+    emitters: Emitters,
     options: RenderOptions,
     /// Unit per-vertex normals (Phong mode only).
     vertex_normals: Vec<[f64; 3]>,
@@ -516,7 +516,7 @@ impl<'a> Renderer<'a> {
             scene,
             solved,
             trace,
-            emitters: Emitter::all(solved),
+            emitters: Emitters::new(&solved.mesh, &solved.emission),
             options,
             vertex_normals: if options.mode == RenderMode::Phong {
                 normals::vertex_normals(scene, &solved.mesh)
@@ -727,10 +727,10 @@ impl<'a> Renderer<'a> {
                         return 0;
                     };
                     let mut rng = Pcg32::new(self.options.seed, k as u64);
-                    let em = &self.emitters[rng.below(self.emitters.len() as u32) as usize];
-                    let q = em.sample(&mut rng);
-                    let _ =
-                        std::hint::black_box(self.trace.visible(sp.point, sp.patch, q, em.patch));
+                    let k = rng.below(self.emitters.len() as u32) as usize;
+                    let q = self.emitters.point_random(k, &mut rng);
+                    let e = self.emitters.patch(k);
+                    let _ = std::hint::black_box(self.trace.visible(sp.point, sp.patch, q, e));
                     1
                 })
                 .sum()
@@ -802,9 +802,8 @@ impl Renderer<'_> {
 
     /// The centroid of the first emitting patch (a light position for benchmarks), if any.
     pub fn first_emitter_centroid(&self) -> Option<DVec3> {
-        self.emitters
-            .first()
-            .map(|e| self.solved.mesh.patches[e.patch as usize].centroid)
+        (!self.emitters.is_empty())
+            .then(|| self.solved.mesh.patches[self.emitters.patch(0) as usize].centroid)
     }
 }
 

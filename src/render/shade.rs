@@ -44,6 +44,7 @@ use super::gouraud::{self, SurfacePoint};
 use super::whitted::{reflect, refract};
 use super::{gather, RenderMode, Renderer, Sample};
 use crate::color::Rgb;
+use crate::light::PointLights;
 use crate::sampling::Pcg32;
 use crate::scene::Optics;
 use crate::trace::{offset_ray_origin, Hit, Ray, Sphere};
@@ -352,7 +353,7 @@ impl Renderer<'_> {
                     self.solved,
                     &self.trace,
                     &self.emitters,
-                    &self.scene.lights,
+                    &PointLights::new(&self.scene.lights),
                     &|i| self.sees_light(sh, i, feelers),
                     &self.options,
                     sp,
@@ -410,9 +411,8 @@ impl Renderer<'_> {
     fn highlights(&self, ray: &Ray, sh: &Shading, feelers: &Feelers) -> [f64; 3] {
         let mut out = [0.0; 3];
         let v = -ray.dir;
-        for (i, light) in self.scene.lights.iter().enumerate() {
-            let d = light.position - sh.point;
-            let r2 = d.length_squared();
+        for a in PointLights::new(&self.scene.lights).arrivals(sh.point) {
+            let (i, d, r2) = (a.index, a.offset, a.distance_squared);
             if r2 == 0.0 {
                 continue;
             }
@@ -434,7 +434,7 @@ impl Renderer<'_> {
             for ((o, ks), i) in out
                 .iter_mut()
                 .zip(sh.optics.specular.0)
-                .zip(light.intensity.0)
+                .zip(a.intensity.0)
             {
                 *o += ks * lobe * i * cos / r2;
             }

@@ -506,9 +506,7 @@ pub fn run_study(
             let n = mesh.patches.len();
             let (rho, emission) = pipeline::patch_materials(&inst.scene, &mesh);
             let area: Vec<f64> = mesh.patches.iter().map(|p| p.area).collect();
-            let emitters: Vec<u32> = (0..n as u32)
-                .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
-                .collect();
+            let emitters = crate::light::emitting_patches(&emission);
             let (exact_patch, exact_vertex) = cases::exact(case, &inst, &mesh);
             for (config, limit) in &methods {
                 if n > *limit {

@@ -19,7 +19,7 @@ use meshing::{Mesh, Patch, SurfaceId};
 use rayon::prelude::*;
 
 use super::{Bvh, Ray, TraceMesh};
-use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
+use crate::sampling::{cosine_hemisphere, orthonormal_basis, PatchSampler, Pcg32};
 
 /// Rays per parallel work item.
 const CHUNK: usize = 4096;
@@ -62,22 +62,15 @@ pub struct Query {
     pub patch_q: u32,
 }
 
-/// A uniform point on patch `i`: a fan triangle chosen by area, then a uniform point on it.
+/// A uniform point on patch `i` ([`PatchSampler::point_random`] over its fan triangles).
 fn point_on_patch(trace: &TraceMesh, i: u32, rng: &mut Pcg32) -> DVec3 {
-    let prims = trace.patch_prims(i);
-    let tris: Vec<[DVec3; 3]> = prims.map(|p| trace.bvh().triangle(p)).collect();
-    let areas: Vec<f64> = tris
-        .iter()
-        .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).length())
+    let tris: Vec<[DVec3; 3]> = trace
+        .patch_prims(i)
+        .map(|p| trace.bvh().triangle(p))
         .collect();
-    let mut pick = rng.next_f64() * areas.iter().sum::<f64>();
-    let mut k = 0;
-    while k + 1 < tris.len() && pick >= areas[k] {
-        pick -= areas[k];
-        k += 1;
-    }
-    let t = tris[k];
-    uniform_triangle(DVec2::new(rng.next_f64(), rng.next_f64()), t[0], t[1], t[2])
+    let mut corners = vec![tris[0][0], tris[0][1]];
+    corners.extend(tris.iter().map(|t| t[2]));
+    PatchSampler::new(&corners).point_random(rng)
 }
 
 /// Times closest-hit, any-hit and visibility queries on `rays` form-factor-like rays each.

@@ -1,6 +1,8 @@
-//! Point lights in the radiosity pass: the direct irradiance of every patch, which enters the
-//! solve as a first shot, so the diffuse interreflection of point-light illumination is in the
-//! solution.
+//! Isotropic point lights: [`PointLights`], the [`LightSource`] of the gather and the
+//! highlights (`H = I cos(theta) / r^2` behind one shadow ray, exact: a hard shadow), and
+//! [`direct_irradiance`], the direct irradiance of every patch in the radiosity pass, which
+//! enters the solve as a first shot, so the diffuse interreflection of point-light
+//! illumination is in the solution.
 //!
 //! A point light at `P` with radiant intensity `I` (W/sr) gives patch `i` (area `A_i`, front
 //! side) the mean irradiance
@@ -30,7 +32,9 @@ use glam::{DVec2, DVec3};
 use meshing::Mesh;
 use rayon::prelude::*;
 
-use crate::sampling::{uniform_triangle, Pcg32};
+use super::{Irradiance, LightSample, LightSource, Receiver, Target};
+use crate::color::Rgb;
+use crate::sampling::{PatchSampler, Pcg32};
 use crate::scene::PointLight;
 use crate::trace::TraceMesh;
 
@@ -84,27 +88,132 @@ pub fn patch_solid_angle(corners: &[DVec3], normal: DVec3, p: DVec3) -> f64 {
 }
 
 /// Stratified points of a convex patch with their area densities: an `m x m` jittered grid,
-/// bilinear over a quad (Jacobian `|dp/du x dp/dv|`), warped area-uniformly over a triangle.
+/// bilinear over a quad (Jacobian `|dp/du x dp/dv|`), warped area-uniformly over a triangle
+/// ([`PatchSampler::point_with_density`]).
 fn stratified_points(corners: &[DVec3], m: u32, rng: &mut Pcg32) -> Vec<(DVec3, f64)> {
+    let sampler = PatchSampler::new(corners);
     let mut out = Vec::with_capacity((m * m) as usize);
     for sy in 0..m {
         for sx in 0..m {
             let u = (f64::from(sx) + rng.next_f64()) / f64::from(m);
             let v = (f64::from(sy) + rng.next_f64()) / f64::from(m);
-            if corners.len() == 4 {
-                let [a, b, c, d] = [corners[0], corners[1], corners[2], corners[3]];
-                let p =
-                    (1.0 - u) * (1.0 - v) * a + u * (1.0 - v) * b + u * v * c + (1.0 - u) * v * d;
-                let du = (1.0 - v) * (b - a) + v * (c - d);
-                let dv = (1.0 - u) * (d - a) + u * (c - b);
-                out.push((p, du.cross(dv).length()));
-            } else {
-                let p = uniform_triangle(DVec2::new(u, v), corners[0], corners[1], corners[2]);
-                out.push((p, 1.0));
-            }
+            out.push(sampler.point_with_density(DVec2::new(u, v)));
         }
     }
     out
+}
+
+/// Where a point light's light arrives from, seen from a point `x`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Arrival {
+    /// The light's index.
+    pub index: usize,
+    /// Its position `P`.
+    pub position: DVec3,
+    /// `P - x`: from the point to the light.
+    pub offset: DVec3,
+    /// `|P - x|^2`.
+    pub distance_squared: f64,
+    /// Radiant intensity, W/sr.
+    pub intensity: Rgb,
+}
+
+/// The scene's point lights as one [`LightSource`].
+#[derive(Clone, Copy, Debug)]
+pub struct PointLights<'a> {
+    pub lights: &'a [PointLight],
+}
+
+impl<'a> PointLights<'a> {
+    pub fn new(lights: &'a [PointLight]) -> PointLights<'a> {
+        PointLights { lights }
+    }
+
+    /// Each light as seen from `x`, in order.
+    pub fn arrivals(&self, x: DVec3) -> impl Iterator<Item = Arrival> + 'a {
+        self.lights.iter().enumerate().map(move |(index, l)| {
+            let offset = l.position - x;
+            Arrival {
+                index,
+                position: l.position,
+                offset,
+                distance_squared: offset.length_squared(),
+                intensity: l.intensity,
+            }
+        })
+    }
+}
+
+impl LightSource for PointLights<'_> {
+    /// `sum_l 4 pi I_l`.
+    fn power(&self) -> [f64; 3] {
+        let mut radiated = [0.0; 3];
+        for l in self.lights {
+            for (r, p) in radiated.iter_mut().zip(l.power().0) {
+                *r += p;
+            }
+        }
+        radiated
+    }
+
+    /// A light picked by `u.x` in proportion to its largest channel of intensity.
+    fn sample(&self, u: DVec2) -> Option<LightSample> {
+        let weight = |l: &PointLight| l.intensity.0.iter().copied().fold(0.0, f64::max);
+        let total: f64 = self.lights.iter().map(weight).sum();
+        if total <= 0.0 {
+            return None;
+        }
+        let mut acc = 0.0;
+        let mut pick = self.lights.len() - 1;
+        for (k, l) in self.lights.iter().enumerate() {
+            acc += weight(l);
+            if u.x * total < acc {
+                pick = k;
+                break;
+            }
+        }
+        let l = &self.lights[pick];
+        Some(LightSample {
+            target: Target {
+                element: pick,
+                point: l.position,
+                patch: None,
+            },
+            normal: None,
+            radiant: l.intensity.0,
+            pdf: weight(l) / total,
+        })
+    }
+
+    /// `sum_l I_l cos(theta_l) / r_l^2 V_l`, one shadow ray per light in front of both normals
+    /// (exact: no variance).
+    fn add_irradiance(
+        &self,
+        at: &Receiver,
+        _samples: u32,
+        visible: &mut dyn FnMut(&Target) -> bool,
+        _rng: &mut Pcg32,
+        out: &mut Irradiance,
+    ) {
+        for a in self.arrivals(at.point) {
+            let (d, r2) = (a.offset, a.distance_squared);
+            let cos = at.normal.dot(d) / r2.sqrt();
+            if cos.is_nan() || cos <= 0.0 || d.dot(at.geometric) <= 0.0 {
+                continue;
+            }
+            out.shadow_rays += 1;
+            let target = Target {
+                element: a.index,
+                point: a.position,
+                patch: None,
+            };
+            if visible(&target) {
+                for (h, i) in out.value.iter_mut().zip(a.intensity.0) {
+                    *h += i * cos / r2;
+                }
+            }
+        }
+    }
 }
 
 /// The direct irradiance of `lights` on every patch of `mesh` (traced by `trace`, built from
@@ -162,12 +271,7 @@ pub fn direct_irradiance(
         })
         .collect();
     let mut incident = [0.0; 3];
-    let mut radiated = [0.0; 3];
-    for l in lights {
-        for (r, p) in radiated.iter_mut().zip(l.power().0) {
-            *r += p;
-        }
-    }
+    let radiated = PointLights::new(lights).power();
     let mut irradiance = Vec::with_capacity(per_patch.len());
     let mut std_error = Vec::with_capacity(per_patch.len());
     let mut shadow_rays = 0;
