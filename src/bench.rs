@@ -345,7 +345,7 @@ fn print_render_rays(scene: &Scene, solved: &Solved, side: u32) -> Result<()> {
 fn flake_spheres() -> Vec<SpecularSphere> {
     render::sphereflake(DVec3::ZERO, 1.0, DVec3::Y, FLAKE_LEVEL)
         .into_iter()
-        .map(|sphere| SpecularSphere::new(sphere, 0.8, 0.0, 1.5))
+        .map(|sphere| SpecularSphere::new(sphere, 0.8, 0.0, crate::scene::DEFAULT_IOR))
         .collect()
 }
 

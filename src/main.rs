@@ -286,7 +286,7 @@ fn parse_sphere(s: &str) -> std::result::Result<render::SpecularSphere, String> 
         },
         v[4],
         v[5],
-        v.get(6).copied().unwrap_or(1.5),
+        v.get(6).copied().unwrap_or(radiosity::scene::DEFAULT_IOR),
     );
     sphere.check(0).map_err(|e| e.to_string())?;
     Ok(sphere)
@@ -312,7 +312,7 @@ fn parse_sphereflake(s: &str) -> std::result::Result<Flake, String> {
         .into_iter()
         .enumerate()
         .map(|(i, sphere)| {
-            let s = render::SpecularSphere::new(sphere, v[5], 0.0, 1.5);
+            let s = render::SpecularSphere::new(sphere, v[5], 0.0, radiosity::scene::DEFAULT_IOR);
             s.check(i).map(|()| s).map_err(|e| e.to_string())
         })
         .collect::<std::result::Result<_, _>>()
@@ -459,8 +459,6 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
     let t = Instant::now();
     let scene = load_scene(args.scene.as_deref())?;
     let load_s = t.elapsed().as_secs_f64();
-    // Render-only spheres are checked before anything is written.
-    scene_spheres(&scene)?;
     if !(args.tolerance > 0.0 && args.tolerance.is_finite()) {
         bail!(
             "--tolerance must be a positive number, got {}",
@@ -549,15 +547,6 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
     Ok(())
 }
 
-/// The specular spheres of the scene file (`spheres`, JSON only).
-fn scene_spheres(scene: &Scene) -> Result<Vec<render::SpecularSphere>> {
-    match &scene.source {
-        Some(p) => render::extras::load_spheres(p)
-            .with_context(|| format!("loading the spheres of {}", p.display())),
-        None => Ok(Vec::new()),
-    }
-}
-
 /// Renders `solved` into `out/stem.png`, `out/stem.pfm` and `out/stem.exr`; returns the stats
 /// line.
 #[allow(clippy::too_many_arguments)]
@@ -572,7 +561,7 @@ fn run_render(
     written: &mut Vec<PathBuf>,
 ) -> Result<String> {
     let camera = render::camera_for(scene, solved, image.width, image.height);
-    let mut spheres = scene_spheres(scene)?;
+    let mut spheres = scene.spheres.clone();
     spheres.extend(image.spheres.iter().copied());
     spheres.extend(image.sphereflake.iter().flat_map(|f| f.0.iter().copied()));
     let rendered = render::Renderer::new(scene, solved, *options)?

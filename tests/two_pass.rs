@@ -565,8 +565,7 @@ fn sphereflake_scene_loads_renders_and_shadows_its_floor() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let scene = common::load(&path);
     assert_eq!((scene.lights.len(), scene.camera.is_some()), (3, true));
-    let spheres = radiosity::render::extras::load_spheres(&path).expect("valid spheres");
-    assert_eq!(spheres.len(), 1);
+    assert_eq!(scene.spheres.len(), 1);
     let level4 = radiosity::render::sphereflake_scene(4);
     assert_eq!(level4["spheres"].as_array().map(Vec::len), Some(7381));
 

@@ -25,7 +25,7 @@
 //! internal reflection), materials with `specular` get Blinn or Phong highlights from the
 //! scene's point lights with shadow feelers, and the gather adds the point lights' direct light.
 //! Scene sphere surfaces are met as analytic spheres and shaded from their tessellation;
-//! render-only spheres ([`whitted`], [`sphere`]; scene key `spheres` read by [`extras`], the
+//! render-only spheres ([`whitted`], [`sphere`]; scene key `spheres` in [`crate::scene::Scene::spheres`], the
 //! CLI's `--sphere`/`--sphereflake`, or the `sphereflake` scene generator) have no diffuse part.
 //! Shading normals for Phong mode come from [`normals`] (OBJ `vn` or crease-angle averages).
 //! [`false_color`] draws luminance on a log scale with a legend. Images go out as PNG, PFM and
@@ -37,7 +37,6 @@
 //! sampling noise.
 
 pub mod camera;
-pub mod extras;
 pub mod false_color;
 pub mod gather;
 pub mod gouraud;

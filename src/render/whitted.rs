@@ -23,115 +23,21 @@
 
 use glam::DVec3;
 
-use super::sphere::Sphere;
-
 /// Default ray-tree depth.
 pub const MAX_DEPTH: u32 = 8;
 /// Default weight cutoff.
 pub const MIN_WEIGHT: f64 = 1e-3;
 
-/// A purely specular sphere.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SpecularSphere {
-    pub sphere: Sphere,
-    /// `k_r`.
-    pub mirror: f64,
-    /// `k_t`.
-    pub transmission: f64,
-    pub ior: f64,
-    /// Highlight coefficient `k_s` of point lights, in [0, 1].
-    pub specular: f64,
-    /// Highlight exponent `n_s`, in [0, `scene::MAX_SHININESS`].
-    pub shininess: f64,
-}
+pub use crate::scene::{SpecularError, SpecularSphere};
 
 impl SpecularSphere {
-    /// A sphere with mirror `k_r`, transmission `k_t` and index `ior`, without highlights.
-    pub fn new(sphere: Sphere, mirror: f64, transmission: f64, ior: f64) -> SpecularSphere {
-        SpecularSphere {
-            sphere,
-            mirror,
-            transmission,
-            ior,
-            specular: 0.0,
-            shininess: crate::scene::Optics::default().shininess,
-        }
-    }
-}
-
-/// Why a specular sphere is invalid.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum SpecularError {
-    #[error("sphere {index}: radius {radius} must be finite and > 0, centre finite")]
-    Geometry { index: usize, radius: f64 },
-    #[error("sphere {index}: mirror {mirror} and transmission {transmission} must be >= 0 with a sum <= 1")]
-    Coefficients {
-        index: usize,
-        mirror: f64,
-        transmission: f64,
-    },
-    #[error("sphere {index}: ior {ior} must be finite and >= 1")]
-    Ior { index: usize, ior: f64 },
-    #[error("sphere {index}: specular {specular} must be in [0, 1] and shininess {shininess} in [0, {max}]", max = crate::scene::MAX_SHININESS)]
-    Highlight {
-        index: usize,
-        specular: f64,
-        shininess: f64,
-    },
-}
-
-impl SpecularSphere {
-    /// The sphere as the renderer traces it: no diffuse part, grey coefficients.
+    /// The sphere as the renderer traces it: no diffuse part.
     pub fn traced(&self) -> super::TracedSphere {
         super::TracedSphere {
             sphere: self.sphere,
-            optics: crate::scene::Optics {
-                mirror: crate::color::Rgb::splat(self.mirror),
-                transmission: crate::color::Rgb::splat(self.transmission),
-                ior: self.ior,
-                specular: crate::color::Rgb::splat(self.specular),
-                shininess: self.shininess,
-            },
+            optics: self.optics,
             surface: None,
         }
-    }
-
-    /// Checks the sphere as the `index`-th of a list.
-    ///
-    /// # Errors
-    /// [`SpecularError`] naming the value at fault.
-    pub fn check(&self, index: usize) -> Result<(), SpecularError> {
-        let s = &self.sphere;
-        if !(s.center.is_finite() && s.radius.is_finite() && s.radius > 0.0) {
-            return Err(SpecularError::Geometry {
-                index,
-                radius: s.radius,
-            });
-        }
-        let (kr, kt) = (self.mirror, self.transmission);
-        if !(kr >= 0.0 && kt >= 0.0 && kr + kt <= 1.0) {
-            return Err(SpecularError::Coefficients {
-                index,
-                mirror: kr,
-                transmission: kt,
-            });
-        }
-        if !(self.ior.is_finite() && self.ior >= 1.0) {
-            return Err(SpecularError::Ior {
-                index,
-                ior: self.ior,
-            });
-        }
-        if !((0.0..=1.0).contains(&self.specular)
-            && (0.0..=crate::scene::MAX_SHININESS).contains(&self.shininess))
-        {
-            return Err(SpecularError::Highlight {
-                index,
-                specular: self.specular,
-                shininess: self.shininess,
-            });
-        }
-        Ok(())
     }
 }
 
@@ -156,6 +62,7 @@ pub fn refract(d: DVec3, n: DVec3, eta: f64) -> Option<DVec3> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::trace::Sphere;
 
     #[test]
     fn snell_and_total_internal_reflection() {

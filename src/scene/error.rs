@@ -186,6 +186,13 @@ pub enum SceneError {
         reason: String,
     },
 
+    /// An entry of `spheres` is unusable (see [`super::SpecularSphere::check`]).
+    #[error("{}: spheres: {error}", path.display())]
+    InvalidSpecularSphere {
+        path: PathBuf,
+        error: super::SpecularError,
+    },
+
     /// A vertex lies beyond the ray tracer's coordinate limit (`trace::MAX_COORDINATE`), where
     /// its rounding bounds no longer hold.
     #[error("{}: surface `{surface}`: vertex {vertex:?} lies beyond the coordinate limit {limit:e}", path.display())]

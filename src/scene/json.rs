@@ -14,7 +14,7 @@ use serde::Deserialize;
 
 use super::obj::{self, Naming};
 use super::{
-    check_material, check_unique_names, CameraSpec, Material, Optics, PointLight, Scene,
+    check_material, check_unique_names, CameraSpec, Material, Optics, PointLight, Scene, SpecularSphere,
     SceneError, Surface,
 };
 use crate::color::Rgb;
@@ -40,11 +40,9 @@ struct SceneFile {
     camera: Option<CameraFile>,
     #[serde(default)]
     lights: Vec<LightFile>,
-    /// Render-only specular spheres: accepted here, parsed and validated by
-    /// `render::extras` (they are not part of the radiosity pass).
+    /// Render-only specular spheres (not part of the radiosity pass).
     #[serde(default)]
-    #[allow(dead_code)]
-    spheres: Option<serde_json::Value>,
+    spheres: Vec<SpecularSphereFile>,
 }
 
 #[derive(Deserialize)]
@@ -123,6 +121,25 @@ struct SphereFile {
     radius: f64,
     #[serde(default = "default_segments")]
     segments: u32,
+}
+
+/// An entry of `spheres`: `mirror`, `transmission` and `specular` default to 0, `ior` and
+/// `shininess` to [`Optics::default`]'s.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpecularSphereFile {
+    center: [f64; 3],
+    radius: f64,
+    #[serde(default)]
+    mirror: f64,
+    #[serde(default)]
+    transmission: f64,
+    #[serde(default)]
+    ior: Option<f64>,
+    #[serde(default)]
+    specular: f64,
+    #[serde(default)]
+    shininess: Option<f64>,
 }
 
 fn default_segments() -> u32 {
@@ -381,6 +398,28 @@ pub(crate) fn parse_json_scene(
         }
     }
 
+    let mut spheres = Vec::with_capacity(file.spheres.len());
+    for (index, s) in file.spheres.into_iter().enumerate() {
+        let defaults = Optics::default();
+        let sphere = SpecularSphere {
+            sphere: Sphere {
+                center: DVec3::from_array(s.center),
+                radius: s.radius,
+            },
+            optics: Optics {
+                mirror: Rgb::splat(s.mirror),
+                transmission: Rgb::splat(s.transmission),
+                ior: s.ior.unwrap_or(defaults.ior),
+                specular: Rgb::splat(s.specular),
+                shininess: s.shininess.unwrap_or(defaults.shininess),
+            },
+        };
+        sphere
+            .check(index)
+            .map_err(|error| SceneError::InvalidSpecularSphere { path: p(), error })?;
+        spheres.push(sphere);
+    }
+
     let mut scene = Scene {
         name: file.name.unwrap_or_else(|| obj::file_stem(path)),
         materials,
@@ -388,6 +427,7 @@ pub(crate) fn parse_json_scene(
         max_edge,
         camera,
         lights,
+        spheres,
         source: None,
         warnings,
     };

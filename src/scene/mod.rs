@@ -58,8 +58,9 @@
 //! the radiosity pass sees `reflectance` alone (mirrors and glass are diffuse and opaque
 //! there). Point lights light the radiosity pass as a first shot (`crate::light`) and make
 //! highlights in renders. Without `camera` the renderer picks a view of the whole scene (see
-//! `render::Camera::auto`). `spheres` are read and validated by `render::extras` (the
-//! radiosity pass does not see them; they shadow point lights in gather renders).
+//! `render::Camera::auto`). `spheres` are read and validated with the rest of the file into
+//! [`Scene::spheres`] (the radiosity pass does not see them; they shadow point lights in gather
+//! renders).
 //!
 //! Each surface has exactly one of `polygon`, `faces`, `obj`, `sphere`. Unknown keys are errors
 //! naming the key. For `obj` without `material`, the OBJ's MTL materials are used; if its faces
@@ -132,6 +133,9 @@ pub struct Optics {
     pub shininess: f64,
 }
 
+/// Index of refraction when none is given (materials, spheres, `--sphere`): glass.
+pub const DEFAULT_IOR: f64 = 1.5;
+
 /// Largest highlight exponent a material may ask for.
 pub const MAX_SHININESS: f64 = 1e5;
 
@@ -140,7 +144,7 @@ impl Default for Optics {
         Optics {
             mirror: Rgb::BLACK,
             transmission: Rgb::BLACK,
-            ior: 1.5,
+            ior: DEFAULT_IOR,
             specular: Rgb::BLACK,
             shininess: 32.0,
         }
@@ -194,6 +198,95 @@ impl Optics {
         }
         None
     }
+}
+
+/// A render-only specular sphere (scene key `spheres`, `--sphere`, `--sphereflake`): no diffuse
+/// part, grey [`Optics`] with `k_r + k_t <= 1`; traced by `render::whitted`, not part of the
+/// radiosity pass.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpecularSphere {
+    pub sphere: crate::trace::Sphere,
+    pub optics: Optics,
+}
+
+impl SpecularSphere {
+    /// A sphere with mirror `k_r`, transmission `k_t` and index `ior`, without highlights.
+    pub fn new(
+        sphere: crate::trace::Sphere,
+        mirror: f64,
+        transmission: f64,
+        ior: f64,
+    ) -> SpecularSphere {
+        SpecularSphere {
+            sphere,
+            optics: Optics {
+                mirror: Rgb::splat(mirror),
+                transmission: Rgb::splat(transmission),
+                ior,
+                ..Optics::default()
+            },
+        }
+    }
+
+    /// Checks the sphere as the `index`-th of a list.
+    ///
+    /// # Errors
+    /// [`SpecularError`] naming the value at fault.
+    pub fn check(&self, index: usize) -> Result<(), SpecularError> {
+        let (s, o) = (&self.sphere, &self.optics);
+        if !(s.center.is_finite() && s.radius.is_finite() && s.radius > 0.0) {
+            return Err(SpecularError::Geometry {
+                index,
+                radius: s.radius,
+            });
+        }
+        for c in 0..3 {
+            let (kr, kt) = (o.mirror.0[c], o.transmission.0[c]);
+            if !(kr >= 0.0 && kt >= 0.0 && kr + kt <= 1.0) {
+                return Err(SpecularError::Coefficients {
+                    index,
+                    mirror: kr,
+                    transmission: kt,
+                });
+            }
+        }
+        if !(o.ior.is_finite() && o.ior >= 1.0) {
+            return Err(SpecularError::Ior { index, ior: o.ior });
+        }
+        for c in 0..3 {
+            if !((0.0..=1.0).contains(&o.specular.0[c])
+                && (0.0..=MAX_SHININESS).contains(&o.shininess))
+            {
+                return Err(SpecularError::Highlight {
+                    index,
+                    specular: o.specular.0[c],
+                    shininess: o.shininess,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why a specular sphere is invalid.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SpecularError {
+    #[error("sphere {index}: radius {radius} must be finite and > 0, centre finite")]
+    Geometry { index: usize, radius: f64 },
+    #[error("sphere {index}: mirror {mirror} and transmission {transmission} must be >= 0 with a sum <= 1")]
+    Coefficients {
+        index: usize,
+        mirror: f64,
+        transmission: f64,
+    },
+    #[error("sphere {index}: ior {ior} must be finite and >= 1")]
+    Ior { index: usize, ior: f64 },
+    #[error("sphere {index}: specular {specular} must be in [0, 1] and shininess {shininess} in [0, {max}]", max = MAX_SHININESS)]
+    Highlight {
+        index: usize,
+        specular: f64,
+        shininess: f64,
+    },
 }
 
 /// An isotropic point light (scene key `lights`): radiant intensity `I` per channel, W/sr, so
@@ -315,6 +408,8 @@ pub struct Scene {
     pub camera: Option<CameraSpec>,
     /// Point lights (scene key `lights`), validated.
     pub lights: Vec<PointLight>,
+    /// Render-only specular spheres (scene key `spheres`, JSON only), validated.
+    pub spheres: Vec<SpecularSphere>,
     /// The file it was loaded from (None for the built-in scene).
     pub source: Option<PathBuf>,
     /// Recoverable oddities met while loading (skipped zero-area OBJ faces, ignored OBJ

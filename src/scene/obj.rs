@@ -139,6 +139,7 @@ pub(crate) fn load_obj_scene(path: &Path) -> Result<Scene, SceneError> {
         max_edge: None,
         camera: None,
         lights: Vec::new(),
+        spheres: Vec::new(),
         source: Some(path.to_path_buf()),
         warnings,
     })

@@ -465,6 +465,7 @@ fn scene(name: &str, materials: Vec<Material>, surfaces: Vec<Surface>) -> Scene 
         warnings: Vec::new(),
         camera: None,
         lights: Vec::new(),
+        spheres: Vec::new(),
     }
 }
 
