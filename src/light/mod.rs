@@ -112,3 +112,142 @@ pub trait LightSource {
         self.power().iter().all(|&p| p <= 0.0)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::color::Rgb;
+    use crate::form_factor::closed_form::element_to_parallel_rectangle_corner;
+    use crate::scene::PointLight;
+    use meshing::{mesh_surfaces, MeshOptions, Polygon, SurfaceFaces};
+    use std::f64::consts::PI;
+
+    fn receiver(point: DVec3, normal: DVec3) -> Receiver {
+        Receiver {
+            point,
+            normal,
+            geometric: normal,
+            patch: None,
+        }
+    }
+
+    #[test]
+    fn point_light_gives_i_cos_over_d_squared() {
+        let lights = [PointLight {
+            position: DVec3::new(0.0, 0.0, 3.0),
+            intensity: Rgb([2.0, 4.0, 0.0]),
+        }];
+        let source = PointLights::new(&lights);
+        let mut rng = Pcg32::new(1, 0);
+        let at = receiver(DVec3::X, DVec3::Z);
+        let h = source.irradiance(&at, 1, &mut |_| true, &mut rng);
+        // d = (-1, 0, 3): cos = 3 / sqrt(10), d^2 = 10.
+        let cos = 3.0 / 10f64.sqrt();
+        for c in 0..3 {
+            let expected = lights[0].intensity.0[c] * cos / 10.0;
+            assert!((h.value[c] - expected).abs() <= 1e-15 * expected, "{h:?}");
+        }
+        assert_eq!((h.variance, h.shadow_rays), ([0.0; 3], 1));
+        // Hidden, or seen from behind: nothing arrives.
+        let dark = source.irradiance(&at, 1, &mut |_| false, &mut rng);
+        assert_eq!(dark.value, [0.0; 3]);
+        let behind = source.irradiance(&receiver(DVec3::X, -DVec3::Z), 1, &mut |_| true, &mut rng);
+        assert_eq!((behind.value, behind.shadow_rays), ([0.0; 3], 0));
+        // Power 4 pi I; a sample is the light itself, picked with probability 1.
+        assert_eq!(source.power(), [8.0 * PI, 16.0 * PI, 0.0]);
+        let s = source.sample(DVec2::new(0.3, 0.6)).expect("a bright light");
+        assert_eq!((s.target.point, s.pdf, s.radiant), (lights[0].position, 1.0, [2.0, 4.0, 0.0]));
+        assert!(!source.is_dark() && PointLights::new(&[]).is_dark());
+    }
+
+    /// A 2 x 2 square at height `c` facing down (-z), meshed into 4 x 4 patches.
+    fn emitting_square(c: f64) -> meshing::Mesh {
+        let square = Polygon::new(vec![
+            DVec3::new(-1.0, -1.0, c),
+            DVec3::new(-1.0, 1.0, c),
+            DVec3::new(1.0, 1.0, c),
+            DVec3::new(1.0, -1.0, c),
+        ])
+        .expect("a valid square");
+        let options = MeshOptions {
+            max_edge: 0.5,
+            ..MeshOptions::default()
+        };
+        mesh_surfaces(&[SurfaceFaces { faces: vec![square] }], &options).expect("meshing")
+    }
+
+    #[test]
+    fn emitting_square_on_its_axis_matches_howell() {
+        let c = 1.5;
+        let mesh = emitting_square(c);
+        assert_eq!(mesh.patches.len(), 16);
+        let e = [2.0, 1.0, 0.5];
+        let emitters = Emitters::new(&mesh, &vec![e; 16]);
+        // Howell B-3 by superposition of four corner rectangles 1 x 1 at distance c.
+        let f = 4.0 * element_to_parallel_rectangle_corner(1.0, 1.0, c);
+        let mut rng = Pcg32::new(3, 0);
+        let at = receiver(DVec3::ZERO, DVec3::Z);
+        let h = emitters.irradiance(&at, 16, &mut |t| t.patch.is_some(), &mut rng);
+        for ch in 0..3 {
+            let expected = e[ch] * f;
+            assert!(
+                (h.value[ch] - expected).abs() <= 1e-12 * expected,
+                "channel {ch}: {} vs E F = {expected} (F = {f})",
+                h.value[ch]
+            );
+        }
+        // Wholly visible: exact, no variance; 16 rays, every one in front.
+        assert_eq!((h.variance, h.shadow_rays), ([0.0; 3], 16));
+        // Half the rays blocked: half the light, with a binomial variance.
+        let mut k = 0;
+        let half = emitters.irradiance(
+            &at,
+            16,
+            &mut |_| {
+                k += 1;
+                k % 2 == 0
+            },
+            &mut rng,
+        );
+        assert!((half.value[0] - 0.5 * e[0] * f).abs() <= 1e-12 * e[0] * f);
+        let var = (e[0] * f).powi(2) * 0.25 / 15.0;
+        assert!((half.variance[0] - var).abs() <= 1e-12 * var, "{half:?}");
+    }
+
+    #[test]
+    fn emitter_power_and_samples() {
+        let mesh = emitting_square(1.0);
+        let n = mesh.patches.len();
+        let mut emission = vec![[0.0; 3]; n];
+        for (i, e) in emission.iter_mut().enumerate().skip(1) {
+            *e = [i as f64, 0.5, 0.0];
+        }
+        let emitters = Emitters::new(&mesh, &emission);
+        assert_eq!(emitters.len(), n - 1);
+        assert_eq!(emitting_patches(&emission), (1..n as u32).collect::<Vec<_>>());
+        // Total power: sum A_i E_i exactly, in mesh order.
+        let mut expected = [0.0; 3];
+        for (p, e) in mesh.patches.iter().zip(&emission).filter(|(_, e)| is_emitter(e)) {
+            for c in 0..3 {
+                expected[c] += p.area * e[c];
+            }
+        }
+        assert_eq!(emitters.power(), expected);
+        assert!((expected[1] - 0.5 * 4.0 * 15.0 / 16.0).abs() < 1e-12);
+        // Pick probabilities by power A_i max_c E_i sum to 1; samples lie on their patch with
+        // density P(i) / A_i.
+        let total: f64 = (0..n as u32).map(|i| emitters.pick_probability(i)).sum();
+        assert!((total - 1.0).abs() < 1e-15 && emitters.pick_probability(0) == 0.0);
+        for k in 0..64 {
+            let u = DVec2::new((k as f64 + 0.5) / 64.0, 0.37);
+            let s = emitters.sample(u).expect("emitters");
+            let j = s.target.patch.expect("a patch") as usize;
+            let p = &mesh.patches[j];
+            assert!((s.target.point - p.centroid).abs().max_element() <= 0.25 + 1e-12);
+            assert!((s.target.point.z - 1.0).abs() < 1e-15);
+            let pdf = emitters.pick_probability(j as u32) / p.area;
+            assert_eq!((s.pdf, s.radiant, s.normal), (pdf, emission[j], Some(p.normal)));
+        }
+        assert!(Emitters::new(&mesh, &vec![[0.0; 3]; n]).sample(DVec2::ZERO).is_none());
+    }
+}
