@@ -584,7 +584,7 @@ fn sphereflake_scene_loads_renders_and_shadows_its_floor() {
         .radiance(&ray, &mut Pcg32::new(1, 0));
     let shadowed = Renderer::new(&scene, &solved, options)
         .unwrap()
-        .with_spheres(spheres, 8, 1e-3)
+        .with_spheres(scene.spheres.clone(), 8, 1e-3)
         .unwrap()
         .radiance(&ray, &mut Pcg32::new(1, 0));
     let d = light - p;

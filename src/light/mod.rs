@@ -156,7 +156,10 @@ mod tests {
         // Power 4 pi I; a sample is the light itself, picked with probability 1.
         assert_eq!(source.power(), [8.0 * PI, 16.0 * PI, 0.0]);
         let s = source.sample(DVec2::new(0.3, 0.6)).expect("a bright light");
-        assert_eq!((s.target.point, s.pdf, s.radiant), (lights[0].position, 1.0, [2.0, 4.0, 0.0]));
+        assert_eq!(
+            (s.target.point, s.pdf, s.radiant),
+            (lights[0].position, 1.0, [2.0, 4.0, 0.0])
+        );
         assert!(!source.is_dark() && PointLights::new(&[]).is_dark());
     }
 
@@ -173,7 +176,13 @@ mod tests {
             max_edge: 0.5,
             ..MeshOptions::default()
         };
-        mesh_surfaces(&[SurfaceFaces { faces: vec![square] }], &options).expect("meshing")
+        mesh_surfaces(
+            &[SurfaceFaces {
+                faces: vec![square],
+            }],
+            &options,
+        )
+        .expect("meshing")
     }
 
     #[test]
@@ -224,10 +233,18 @@ mod tests {
         }
         let emitters = Emitters::new(&mesh, &emission);
         assert_eq!(emitters.len(), n - 1);
-        assert_eq!(emitting_patches(&emission), (1..n as u32).collect::<Vec<_>>());
+        assert_eq!(
+            emitting_patches(&emission),
+            (1..n as u32).collect::<Vec<_>>()
+        );
         // Total power: sum A_i E_i exactly, in mesh order.
         let mut expected = [0.0; 3];
-        for (p, e) in mesh.patches.iter().zip(&emission).filter(|(_, e)| is_emitter(e)) {
+        for (p, e) in mesh
+            .patches
+            .iter()
+            .zip(&emission)
+            .filter(|(_, e)| is_emitter(e))
+        {
             for c in 0..3 {
                 expected[c] += p.area * e[c];
             }
@@ -246,8 +263,13 @@ mod tests {
             assert!((s.target.point - p.centroid).abs().max_element() <= 0.25 + 1e-12);
             assert!((s.target.point.z - 1.0).abs() < 1e-15);
             let pdf = emitters.pick_probability(j as u32) / p.area;
-            assert_eq!((s.pdf, s.radiant, s.normal), (pdf, emission[j], Some(p.normal)));
+            assert_eq!(
+                (s.pdf, s.radiant, s.normal),
+                (pdf, emission[j], Some(p.normal))
+            );
         }
-        assert!(Emitters::new(&mesh, &vec![[0.0; 3]; n]).sample(DVec2::ZERO).is_none());
+        assert!(Emitters::new(&mesh, &vec![[0.0; 3]; n])
+            .sample(DVec2::ZERO)
+            .is_none());
     }
 }

@@ -3,9 +3,10 @@
 //!
 //! At a visible point `x` on patch `i` (front side, normal `n`):
 //! `L(x) = E_i / pi + rho_i / pi * (H_direct(x) + H_indirect(x))` with
-//! - `H_direct = sum_S E_S F_S V_S` over emitting surfaces `S` (one material each):
+//! - `H_direct` the irradiance of the light sources ([`crate::light`]): first
+//!   `sum_S E_S F_S V_S` over emitting surfaces `S` (one material each, [`Emitters`]):
 //!   `F_S = sum_{e in S} F_{dx->e}` from the exact point-to-polygon factor
-//!   ([`point_to_polygon`]) of each emitter patch `e`, and `V_S` the visible fraction of
+//!   (`form_factor::analytic::point_to_polygon`) of each emitter patch `e`, and `V_S` the visible fraction of
 //!   `shadow_rays` shadow rays per surface, spread over its patches in proportion to their
 //!   factors (stratified: ray `k` picks the patch at `(k + u) / S` of the cumulative factor)
 //!   to uniform points of each. Its expectation is `sum_e E F_e V_e` with `V_e` the patch's
@@ -14,8 +15,8 @@
 //!   the kernel over each patch (first order in the emitter patch size over the distance).
 //!   Rays go where the kernel is, and their number does not grow with the emitter's patch
 //!   count.
-//! - plus `sum_l I_l cos(theta_l) / r_l^2 V_l` of the point lights, one shadow ray each
-//!   (exact: a point light casts hard shadows);
+//! - plus `sum_l I_l cos(theta_l) / r_l^2 V_l` of the point lights ([`PointLights`]), one
+//!   shadow ray each (exact: a point light casts hard shadows);
 //! - `H_indirect = (1/N) sum_k (B(y_k) - E(y_k))` over `N = gather_rays` cosine-weighted rays,
 //!   stratified (one jittered point in each of `rows x cols = N` cells of the unit square,
 //!   mapped by Malley's method: pdf `cos / pi`, so each ray's irradiance estimate is `pi L = B`), `B(y)` the Gouraud

@@ -61,11 +61,11 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::light::Emitters;
 use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
 use crate::trace::{Hit, Ray, TraceMesh, OFFSET_ULPS};
-use crate::light::Emitters;
 
 /// Side of the square tiles rendered in parallel, pixels.
 pub const TILE: u32 = 16;

@@ -431,11 +431,7 @@ impl Renderer<'_> {
             if !self.sees_light(sh, i, feelers) {
                 continue;
             }
-            for ((o, ks), i) in out
-                .iter_mut()
-                .zip(sh.optics.specular.0)
-                .zip(a.intensity.0)
-            {
+            for ((o, ks), i) in out.iter_mut().zip(sh.optics.specular.0).zip(a.intensity.0) {
                 *o += ks * lobe * i * cos / r2;
             }
         }

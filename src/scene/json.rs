@@ -14,8 +14,8 @@ use serde::Deserialize;
 
 use super::obj::{self, Naming};
 use super::{
-    check_material, check_unique_names, CameraSpec, Material, Optics, PointLight, Scene, SpecularSphere,
-    SceneError, Surface,
+    check_material, check_unique_names, CameraSpec, Material, Optics, PointLight, Scene,
+    SceneError, SpecularSphere, Surface,
 };
 use crate::color::Rgb;
 use crate::trace::{Sphere, MAX_COORDINATE, MAX_SEGMENTS, MIN_SEGMENTS};
