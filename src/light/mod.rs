@@ -197,12 +197,11 @@ mod tests {
         let mut rng = Pcg32::new(3, 0);
         let at = receiver(DVec3::ZERO, DVec3::Z);
         let h = emitters.irradiance(&at, 16, &mut |t| t.patch.is_some(), &mut rng);
-        for ch in 0..3 {
-            let expected = e[ch] * f;
+        for (ch, (&got, &e)) in h.value.iter().zip(&e).enumerate() {
+            let expected = e * f;
             assert!(
-                (h.value[ch] - expected).abs() <= 1e-12 * expected,
-                "channel {ch}: {} vs E F = {expected} (F = {f})",
-                h.value[ch]
+                (got - expected).abs() <= 1e-12 * expected,
+                "channel {ch}: {got} vs E F = {expected} (F = {f})"
             );
         }
         // Wholly visible: exact, no variance; 16 rays, every one in front.
