@@ -554,6 +554,7 @@ fn json_error(path: &Path, e: &serde_json::Error) -> SceneError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::{SpecularError, DEFAULT_IOR};
     use meshing::PolygonError;
 
     fn parse(text: &str) -> Result<Scene, SceneError> {
@@ -568,6 +569,41 @@ mod tests {
 
     const FLOOR: &str =
         r#"{"name": "floor", "material": "w", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]}"#;
+
+    #[test]
+    fn spheres_parse_with_defaults_and_are_validated() {
+        let scene = |spheres: &str| {
+            format!(r#"{{ {MATS}, "surfaces": [{FLOOR}], "spheres": [{spheres}] }}"#)
+        };
+        let s = parse(&scene(
+            r#"{"center": [1, 2, 3], "radius": 0.5, "mirror": 0.8}"#,
+        ))
+        .unwrap();
+        assert_eq!(s.spheres.len(), 1);
+        let o = s.spheres[0].optics;
+        assert_eq!(
+            (o.mirror, o.transmission, o.ior, o.shininess),
+            (
+                Rgb::splat(0.8),
+                Rgb::BLACK,
+                DEFAULT_IOR,
+                Optics::default().shininess
+            )
+        );
+        assert!(parse(&with_surfaces(FLOOR)).unwrap().spheres.is_empty());
+        let bad = r#"{"center": [0, 0, 0], "radius": 1, "mirror": 0.6, "transmission": 0.6}"#;
+        assert!(matches!(
+            parse(&scene(bad)),
+            Err(SceneError::InvalidSpecularSphere {
+                error: SpecularError::Coefficients { index: 0, .. },
+                ..
+            })
+        ));
+        assert!(matches!(
+            parse(&scene(r#"{"centre": [0, 0, 0], "radius": 1}"#)),
+            Err(SceneError::UnknownKey { line: 1, ref key, .. }) if key == "centre"
+        ));
+    }
 
     #[test]
     fn minimal_scene_loads() {
