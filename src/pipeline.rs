@@ -269,13 +269,6 @@ pub fn patch_materials(scene: &Scene, mesh: &Mesh) -> (Vec<Rgb>, Vec<Rgb>) {
         .unzip()
 }
 
-/// The patches that emit (any channel > 0), in patch order.
-pub fn emitting_patches(emission: &[Rgb]) -> Vec<u32> {
-    (0..emission.len() as u32)
-        .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
-        .collect()
-}
-
 /// Bytes of available memory (MemAvailable on Linux), if known.
 pub fn available_memory() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
@@ -567,7 +560,7 @@ pub fn solve_scene(
 
     let t = Instant::now();
     let trace = TraceMesh::new(&meshed.mesh);
-    let emitters = emitting_patches(&meshed.emission);
+    let emitters = crate::light::emitting_patches(&meshed.emission);
     let method = form_factor::make_method(&options.form_factor, &meshed.mesh, &trace, &emitters)?;
     let solver = options.solver.build(&options.solver_options);
     let transport = transport_stage(method.as_ref(), solver.storage(), options, progress)?;

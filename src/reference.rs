@@ -1,5 +1,7 @@
 //! Reference radiosity by Monte Carlo path tracing: an independent check of the
-//! finite-element pipeline that uses only geometry and ray queries (no form factors, no solver).
+//! finite-element pipeline. It shares only the light sources ([`crate::light::Emitters`], its
+//! next-event samples) and the ray tracer ([`RayScene`]) with the pipeline: no form factors, no
+//! solver.
 //!
 //! For patch i the patch-average radiosity is `B_i = E_i + rho_i H̄_i`, with `H̄_i` the
 //! irradiance averaged over the patch area. The irradiance at a point is estimated by a
@@ -37,10 +39,12 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DVec2, DVec3};
-use meshing::{Mesh, MeshError, MeshOptions, Patch, SurfaceFaces};
+use meshing::{Mesh, MeshError, MeshOptions, SurfaceFaces};
 use rayon::prelude::*;
 
-use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
+use crate::color::Rgb;
+use crate::light::{Emitters, LightSource};
+use crate::sampling::{cosine_hemisphere, orthonormal_basis, PatchSampler, Pcg32};
 use crate::scene::Scene;
 use crate::trace::{offset_ray_origin, Ray, TraceMesh, OFFSET_ULPS};
 
@@ -54,9 +58,9 @@ pub const RR_MAX_SURVIVAL: f64 = 0.95;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ReferenceEstimate {
     /// Patch-average radiosity per channel, W/m².
-    pub radiosity: [f64; 3],
+    pub radiosity: Rgb,
     /// Standard error of `radiosity` per channel (from the per-sample variance).
-    pub std_error: [f64; 3],
+    pub std_error: Rgb,
 }
 
 /// Why a reference could not be computed.
@@ -80,7 +84,7 @@ pub enum ReferenceError {
     NonPhysical {
         patch: usize,
         what: &'static str,
-        value: [f64; 3],
+        value: Rgb,
     },
     /// The scene has no surface of the requested name.
     #[error("scene '{scene}' has no surface named '{surface}' (it has: {available})")]
@@ -236,8 +240,8 @@ fn moller_trumbore(
 #[allow(clippy::too_many_arguments)]
 pub fn patch_radiosity_reference<R: RayScene + ?Sized>(
     mesh: &Mesh,
-    reflectance: &[[f64; 3]],
-    emission: &[[f64; 3]],
+    reflectance: &[Rgb],
+    emission: &[Rgb],
     rays: &R,
     patches: &[u32],
     samples_per_patch: usize,
@@ -311,9 +315,9 @@ pub struct ReferencePatch {
     /// Area centroid of the patch, scene units.
     pub centroid: [f64; 3],
     /// Patch-average radiosity per channel, W/m².
-    pub radiosity: [f64; 3],
+    pub radiosity: Rgb,
     /// Standard error of `radiosity` per channel.
-    pub std_error: [f64; 3],
+    pub std_error: Rgb,
 }
 
 /// A stored reference solution for the patches of one surface of a meshed scene
@@ -387,12 +391,12 @@ pub fn surface_reference(
         scene: scene.name.clone(),
         source,
     })?;
-    let (reflectance, emission): (Vec<[f64; 3]>, Vec<[f64; 3]>) = mesh
+    let (reflectance, emission): (Vec<Rgb>, Vec<Rgb>) = mesh
         .patches
         .iter()
         .map(|p| {
             let m = scene.material_of(p.surface.0 as usize);
-            (m.reflectance.0, m.emission.0)
+            (m.reflectance, m.emission)
         })
         .unzip();
     // A mesh without this surface's range has no patches of it (meshing lists every surface).
@@ -433,79 +437,26 @@ pub fn surface_reference(
     })
 }
 
-/// The emitting patches, sampled in proportion to their power `A_j max_c E_j`.
-struct Emitters {
-    /// (patch, emission) of each emitter.
-    patches: Vec<(u32, [f64; 3])>,
-    /// Cumulative power fractions, ending at 1.
-    cdf: Vec<f64>,
-    /// Per mesh patch: the probability of picking it (0 for non-emitters).
-    pick_probability: Vec<f64>,
-}
-
-impl Emitters {
-    fn new(mesh: &Mesh, emission: &[[f64; 3]]) -> Emitters {
-        let mut patches = Vec::new();
-        let mut cdf = Vec::new();
-        let mut total = 0.0;
-        for (i, (p, e)) in mesh.patches.iter().zip(emission).enumerate() {
-            let w = p.area * e.iter().copied().fold(0.0, f64::max);
-            if w > 0.0 {
-                total += w;
-                patches.push((i as u32, *e));
-                cdf.push(total);
-            }
-        }
-        for c in &mut cdf {
-            *c /= total;
-        }
-        if let Some(last) = cdf.last_mut() {
-            *last = 1.0;
-        }
-        let mut pick_probability = vec![0.0; mesh.patches.len()];
-        for (k, &(j, _)) in patches.iter().enumerate() {
-            pick_probability[j as usize] = cdf[k] - if k == 0 { 0.0 } else { cdf[k - 1] };
-        }
-        Emitters {
-            patches,
-            cdf,
-            pick_probability,
-        }
-    }
-
-    /// Picks emitter k from `u.x`, returning k, its selection probability and `u` with `u.x`
-    /// rescaled to [0, 1) inside the chosen interval (so strata of `u` stay strata).
-    fn pick(&self, u: DVec2) -> (usize, f64, DVec2) {
-        let k = self
-            .cdf
-            .partition_point(|&c| c <= u.x)
-            .min(self.cdf.len() - 1);
-        let lo = if k == 0 { 0.0 } else { self.cdf[k - 1] };
-        let p = self.cdf[k] - lo;
-        let ux = ((u.x - lo) / p).clamp(0.0, 1.0 - f64::EPSILON);
-        (k, p, DVec2::new(ux, u.y))
-    }
-}
-
 struct Tracer<'a, R: ?Sized> {
     mesh: &'a Mesh,
-    reflectance: &'a [[f64; 3]],
-    emission: &'a [[f64; 3]],
+    reflectance: &'a [Rgb],
+    emission: &'a [Rgb],
     emitters: Emitters,
     rays: &'a R,
     scale: f64,
 }
 
 impl<R: RayScene + ?Sized> Tracer<'_, R> {
-    fn patch(&self, p: u32, emission: [f64; 3], samples: usize, seed: u64) -> ReferenceEstimate {
+    fn patch(&self, p: u32, emission: Rgb, samples: usize, seed: u64) -> ReferenceEstimate {
         let rho = self.reflectance[p as usize];
-        if rho == [0.0; 3] || self.emitters.patches.is_empty() {
+        if rho == Rgb::ZERO || self.emitters.is_empty() {
             return ReferenceEstimate {
                 radiosity: emission,
-                std_error: [0.0; 3],
+                std_error: Rgb::ZERO,
             };
         }
         let patch = &self.mesh.patches[p as usize];
+        let sampler = PatchSampler::new(&self.mesh.patch_polygon(p as usize));
         let mut rng = Pcg32::new(seed, p as u64);
         let m = (samples as f64).sqrt() as usize;
         let m = if (m + 1) * (m + 1) <= samples {
@@ -522,7 +473,7 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
             let u_pos = jittered(stratified.then_some(k), m, &mut rng);
             let u_dir = jittered(stratified.then(|| dir_strata[k] as usize), m, &mut rng);
             let u_light = jittered(stratified.then(|| light_strata[k] as usize), m, &mut rng);
-            let x = point_on_patch(self.mesh, patch, u_pos);
+            let x = sampler.point(u_pos);
             acc.push(self.irradiance(x, patch.normal, u_dir, u_light, &mut rng));
         }
         let (mean, var) = acc.finish();
@@ -542,9 +493,9 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
         mut u_dir: DVec2,
         mut u_light: DVec2,
         rng: &mut Pcg32,
-    ) -> [f64; 3] {
-        let mut h = [0.0; 3];
-        let mut t = [1.0; 3];
+    ) -> Rgb {
+        let mut h = Rgb::ZERO;
+        let mut t = Rgb::splat(1.0);
         let mut depth = 0;
         loop {
             let d = self.direct(x, n, u_light);
@@ -571,7 +522,7 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
                 break;
             }
             let y_patch = &self.mesh.patches[hit.patch as usize];
-            let p_pick = self.emitters.pick_probability[hit.patch as usize];
+            let p_pick = self.emitters.pick_probability(hit.patch);
             let cos_y = -y_patch.normal.dot(dir);
             if p_pick > 0.0 && cos_y > 0.0 {
                 // Emission found by the cosine-weighted direction: estimate pi L = E, weighted
@@ -588,7 +539,7 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
             for c in 0..3 {
                 t[c] *= rho[c];
             }
-            if t == [0.0; 3] {
+            if t == Rgb::ZERO {
                 break;
             }
             x = origin + hit.t * dir;
@@ -603,34 +554,36 @@ impl<R: RayScene + ?Sized> Tracer<'_, R> {
     /// One sample of the direct irradiance at `x` (unit normal `n`) from an emitter point y:
     /// `E_j cos θ_x cos θ_y / (π r²) · V / pdf(y)`, `pdf(y) = P(j) / A_j`, times the MIS weight
     /// against the cosine-weighted direction.
-    fn direct(&self, x: DVec3, n: DVec3, u: DVec2) -> [f64; 3] {
-        let (k, p_pick, u) = self.emitters.pick(u);
-        let (j, e) = self.emitters.patches[k];
-        let light = &self.mesh.patches[j as usize];
-        let y = point_on_patch(self.mesh, light, u);
+    fn direct(&self, x: DVec3, n: DVec3, u: DVec2) -> Rgb {
+        let Some(sample) = self.emitters.sample(u) else {
+            return Rgb::ZERO;
+        };
+        let (y, e) = (sample.target.point, sample.radiant);
+        let light_normal = sample.normal.unwrap_or(DVec3::ZERO);
         let d = y - x;
         let r2 = d.length_squared();
         if r2 <= 0.0 {
-            return [0.0; 3];
+            return Rgb::ZERO;
         }
         let r = r2.sqrt();
         let w = d / r;
         let cos_x = n.dot(w);
-        let cos_y = -light.normal.dot(w);
+        let cos_y = -light_normal.dot(w);
         if cos_x <= 0.0 || cos_y <= 0.0 {
-            return [0.0; 3];
+            return Rgb::ZERO;
         }
         let origin = offset_ray_origin(x, n, w, self.scale);
         // Stop short of the emitter by more than the offset at both ends.
         let gap = 4.0 * OFFSET_ULPS * f64::EPSILON * self.scale.max(y.abs().max_element());
         let t_max = (y - origin).dot(w) - gap;
         if t_max > 0.0 && self.rays.occluded(origin, w, t_max) {
-            return [0.0; 3];
+            return Rgb::ZERO;
         }
-        let p_light = p_pick / light.area * r2 / cos_y;
+        // `pdf = P(j) / A_j`: the area density, turned into a solid-angle density.
+        let p_light = sample.pdf * r2 / cos_y;
         let p_dir = cos_x / std::f64::consts::PI;
         let g = power_heuristic(p_light, p_dir) * cos_x / (std::f64::consts::PI * p_light);
-        [e[0] * g, e[1] * g, e[2] * g]
+        Rgb::new(e[0] * g, e[1] * g, e[2] * g)
     }
 }
 
@@ -642,27 +595,6 @@ fn power_heuristic(a: f64, b: f64) -> f64 {
         a2 / (a2 + b2)
     } else {
         0.0
-    }
-}
-
-/// The uniform point on a convex patch for `u` in [0,1)²: `u.x` picks a fan triangle by
-/// area and is rescaled inside it, so strata of `u` map to strata of equal area.
-fn point_on_patch(mesh: &Mesh, patch: &Patch, u: DVec2) -> DVec3 {
-    let v = |k: usize| mesh.vertices[patch.corners[k] as usize];
-    let (v0, v1, v2) = (v(0), v(1), v(2));
-    if patch.corner_count < 4 {
-        return uniform_triangle(u, v0, v1, v2);
-    }
-    let v3 = v(3);
-    let a0 = (v1 - v0).cross(v2 - v0).length();
-    let a1 = (v2 - v0).cross(v3 - v0).length();
-    let f = a0 / (a0 + a1);
-    if u.x < f {
-        let ux = (u.x / f).min(1.0 - f64::EPSILON);
-        uniform_triangle(DVec2::new(ux, u.y), v0, v1, v2)
-    } else {
-        let ux = ((u.x - f) / (1.0 - f)).clamp(0.0, 1.0 - f64::EPSILON);
-        uniform_triangle(DVec2::new(ux, u.y), v0, v2, v3)
     }
 }
 
@@ -689,12 +621,12 @@ fn shuffled(n: usize, rng: &mut Pcg32) -> Vec<u32> {
 #[derive(Default)]
 struct Welford {
     n: f64,
-    mean: [f64; 3],
-    m2: [f64; 3],
+    mean: Rgb,
+    m2: Rgb,
 }
 
 impl Welford {
-    fn push(&mut self, x: [f64; 3]) {
+    fn push(&mut self, x: Rgb) {
         self.n += 1.0;
         for ((xc, mean), m2) in x.iter().zip(&mut self.mean).zip(&mut self.m2) {
             let d = xc - *mean;
@@ -704,11 +636,11 @@ impl Welford {
     }
 
     /// Mean and unbiased sample variance (0 for fewer than two samples).
-    fn finish(&self) -> ([f64; 3], [f64; 3]) {
+    fn finish(&self) -> (Rgb, Rgb) {
         let var = if self.n > 1.0 {
             self.m2.map(|m2| m2 / (self.n - 1.0))
         } else {
-            [0.0; 3]
+            Rgb::ZERO
         };
         (self.mean, var)
     }
@@ -717,7 +649,7 @@ impl Welford {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshing::SurfaceId;
+    use meshing::{Patch, SurfaceId};
 
     /// Appends the rectangle `origin + s eu + t ev`, `s, t` in [0,1], as an `nu × nv` grid of
     /// quads facing `eu × ev`, as surface `surface`.
@@ -791,8 +723,8 @@ mod tests {
 
     fn reference(
         mesh: &Mesh,
-        rho: &[[f64; 3]],
-        e: &[[f64; 3]],
+        rho: &[Rgb],
+        e: &[Rgb],
         patches: &[u32],
         n: usize,
     ) -> Vec<ReferenceEstimate> {
@@ -801,7 +733,7 @@ mod tests {
             .expect("valid inputs")
     }
 
-    fn assert_within_3_sigma(est: &ReferenceEstimate, expected: [f64; 3], what: &str) {
+    fn assert_within_3_sigma(est: &ReferenceEstimate, expected: Rgb, what: &str) {
         for (c, x) in expected.iter().enumerate() {
             let (b, s) = (est.radiosity[c], est.std_error[c]);
             assert!(
@@ -821,9 +753,9 @@ mod tests {
     fn closed_cube_gives_e_over_one_minus_rho() {
         let mesh = inward_cube(3);
         let n = mesh.patches.len();
-        let rho = vec![[0.5, 0.9, 0.0]; n];
-        let e = vec![[1.0, 1.0, 1.0]; n];
-        let expected = [2.0, 10.0, 1.0];
+        let rho = vec![Rgb::new(0.5, 0.9, 0.0); n];
+        let e = vec![Rgb::new(1.0, 1.0, 1.0); n];
+        let expected = Rgb::new(2.0, 10.0, 1.0);
         // A corner patch, the centre of a face, an edge patch of another face.
         let patches = [0, 4, 25];
         for (p, est) in patches
@@ -851,14 +783,14 @@ mod tests {
             (DVec3::ZERO, DVec3::X, DVec3::Y, (2, 2)),
             (DVec3::Z, DVec3::Y, DVec3::X, (1, 1)),
         ]);
-        let e_light = [1.0, 3.0, 0.5];
-        let rho_recv = [0.5, 0.25, 1.0];
+        let e_light = Rgb::new(1.0, 3.0, 0.5);
+        let rho_recv = Rgb::new(0.5, 0.25, 1.0);
         let mut rho = vec![rho_recv; 5];
-        rho[4] = [0.0; 3];
-        let mut e = vec![[0.0; 3]; 5];
+        rho[4] = Rgb::splat(0.0);
+        let mut e = vec![Rgb::splat(0.0); 5];
         e[4] = e_light;
         let f = parallel_rectangles(1.0, 1.0, 1.0);
-        let expected: [f64; 3] = std::array::from_fn(|c| rho_recv[c] * e_light[c] * f);
+        let expected: Rgb = Rgb::from_fn(|c| rho_recv[c] * e_light[c] * f);
         let est = reference(&mesh, &rho, &e, &[0, 1, 2, 3, 4], 4096);
         for (p, est) in est.iter().take(4).enumerate() {
             assert_within_3_sigma(est, expected, &format!("receiver patch {p}, F = {f}"));
@@ -885,19 +817,19 @@ mod tests {
                 (1, 1),
             ),
         ]);
-        let rho = [[0.5; 3], [0.0; 3], [0.0; 3]];
-        let e = [[0.0; 3], [1.0; 3], [0.0; 3]];
+        let rho = [Rgb::splat(0.5), Rgb::splat(0.0), Rgb::splat(0.0)];
+        let e = [Rgb::splat(0.0), Rgb::splat(1.0), Rgb::splat(0.0)];
         let est = reference(&mesh, &rho, &e, &[0], 256);
-        assert_eq!(est[0].radiosity, [0.0; 3], "{est:?}");
+        assert_eq!(est[0].radiosity, Rgb::splat(0.0), "{est:?}");
     }
 
     #[test]
     fn same_bits_for_any_thread_count() {
         let mesh = inward_cube(2);
         let n = mesh.patches.len();
-        let rho = vec![[0.6, 0.3, 0.8]; n];
-        let mut e = vec![[0.0; 3]; n];
-        e[5] = [1.0, 0.5, 2.0];
+        let rho = vec![Rgb::new(0.6, 0.3, 0.8); n];
+        let mut e = vec![Rgb::splat(0.0); n];
+        e[5] = Rgb::new(1.0, 0.5, 2.0);
         let patches: Vec<u32> = (0..n as u32).collect();
         let run = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
@@ -915,9 +847,9 @@ mod tests {
     fn bvh_and_brute_force_agree() {
         let mesh = inward_cube(3);
         let n = mesh.patches.len();
-        let rho = vec![[0.7, 0.4, 0.2]; n];
-        let mut e = vec![[0.0; 3]; n];
-        e[13] = [2.0, 1.0, 3.0];
+        let rho = vec![Rgb::new(0.7, 0.4, 0.2); n];
+        let mut e = vec![Rgb::splat(0.0); n];
+        e[13] = Rgb::new(2.0, 1.0, 3.0);
         let patches = [0, 5, 20, 40];
         let brute = reference(&mesh, &rho, &e, &patches, 256);
         let bvh = patch_radiosity_reference(
@@ -946,8 +878,8 @@ mod tests {
     fn bad_inputs_are_errors() {
         let mesh = inward_cube(1);
         let rays = BruteForceRays::new(&mesh);
-        let ok = vec![[0.5; 3]; 6];
-        let run = |rho: &[[f64; 3]], e: &[[f64; 3]], patches: &[u32], n: usize| {
+        let ok = vec![Rgb::splat(0.5); 6];
+        let run = |rho: &[Rgb], e: &[Rgb], patches: &[u32], n: usize| {
             patch_radiosity_reference(&mesh, rho, e, &rays, patches, n, 1, &|_| {})
         };
         assert_eq!(
@@ -967,17 +899,17 @@ mod tests {
         );
         assert_eq!(run(&ok, &ok, &[0], 0), Err(ReferenceError::NoSamples));
         let mut bad = ok.clone();
-        bad[2] = [0.5, 1.5, 0.5];
+        bad[2] = Rgb::new(0.5, 1.5, 0.5);
         assert_eq!(
             run(&bad, &ok, &[0], 1),
             Err(ReferenceError::NonPhysical {
                 patch: 2,
                 what: "reflectance",
-                value: [0.5, 1.5, 0.5]
+                value: Rgb::new(0.5, 1.5, 0.5)
             })
         );
         let mut bad = ok.clone();
-        bad[3] = [f64::NAN, 0.0, 0.0];
+        bad[3] = Rgb::new(f64::NAN, 0.0, 0.0);
         assert!(matches!(
             run(&ok, &bad, &[0], 1),
             Err(ReferenceError::NonPhysical {

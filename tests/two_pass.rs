@@ -90,7 +90,11 @@ fn point_light_first_shot_matches_the_closed_form() {
         let want = rect_irradiance(3.0, 1.0, lo(&xs), hi(&xs), lo(&zs), hi(&zs));
         let got = direct.irradiance[i][0];
         worst = worst.max((got / want - 1.0).abs());
-        assert_eq!(direct.std_error[i], [0.0; 3], "wholly lit: exact");
+        assert_eq!(
+            direct.std_error[i],
+            radiosity::color::Rgb::ZERO,
+            "wholly lit: exact"
+        );
         let b = solved.radiosity[i][1];
         assert!(
             (b / (0.5 * want) - 1.0).abs() < 1e-10,
@@ -565,8 +569,7 @@ fn sphereflake_scene_loads_renders_and_shadows_its_floor() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let scene = common::load(&path);
     assert_eq!((scene.lights.len(), scene.camera.is_some()), (3, true));
-    let spheres = radiosity::render::extras::load_spheres(&path).expect("valid spheres");
-    assert_eq!(spheres.len(), 1);
+    assert_eq!(scene.spheres.len(), 1);
     let level4 = radiosity::render::sphereflake_scene(4);
     assert_eq!(level4["spheres"].as_array().map(Vec::len), Some(7381));
 
@@ -585,7 +588,7 @@ fn sphereflake_scene_loads_renders_and_shadows_its_floor() {
         .radiance(&ray, &mut Pcg32::new(1, 0));
     let shadowed = Renderer::new(&scene, &solved, options)
         .unwrap()
-        .with_spheres(spheres, 8, 1e-3)
+        .with_spheres(scene.spheres.clone(), 8, 1e-3)
         .unwrap()
         .radiance(&ray, &mut Pcg32::new(1, 0));
     let d = light - p;

@@ -52,6 +52,11 @@ impl Rgb {
         self.0.iter()
     }
 
+    /// The channels, in order, mutable.
+    pub fn iter_mut(&mut self) -> std::slice::IterMut<'_, f64> {
+        self.0.iter_mut()
+    }
+
     /// Whether every channel is finite.
     pub fn is_finite(self) -> bool {
         self.0.iter().all(|v| v.is_finite())
@@ -161,5 +166,13 @@ impl IntoIterator for Rgb {
     type IntoIter = std::array::IntoIter<f64, 3>;
     fn into_iter(self) -> Self::IntoIter {
         self.0.into_iter()
+    }
+}
+
+impl<'a> IntoIterator for &'a mut Rgb {
+    type Item = &'a mut f64;
+    type IntoIter = std::slice::IterMut<'a, f64>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.0.iter_mut()
     }
 }

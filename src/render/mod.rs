@@ -25,7 +25,7 @@
 //! internal reflection), materials with `specular` get Blinn or Phong highlights from the
 //! scene's point lights with shadow feelers, and the gather adds the point lights' direct light.
 //! Scene sphere surfaces are met as analytic spheres and shaded from their tessellation;
-//! render-only spheres ([`whitted`], [`sphere`]; scene key `spheres` read by [`extras`], the
+//! render-only spheres ([`whitted`], [`sphere`]; scene key `spheres` in [`crate::scene::Scene::spheres`], the
 //! CLI's `--sphere`/`--sphereflake`, or the `sphereflake` scene generator) have no diffuse part.
 //! Shading normals for Phong mode come from [`normals`] (OBJ `vn` or crease-angle averages).
 //! [`false_color`] draws luminance on a log scale with a legend. Images go out as PNG, PFM and
@@ -37,7 +37,6 @@
 //! sampling noise.
 
 pub mod camera;
-pub mod extras;
 pub mod false_color;
 pub mod gather;
 pub mod gouraud;
@@ -62,11 +61,11 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::light::Emitters;
 use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
 use crate::trace::{Hit, Ray, TraceMesh, OFFSET_ULPS};
-use gather::Emitter;
 
 /// Side of the square tiles rendered in parallel, pixels.
 pub const TILE: u32 = 16;
@@ -449,7 +448,7 @@ pub struct Renderer<'a> {
     scene: &'a Scene,
     solved: &'a Solved,
     trace: Tracer,
-    emitters: Vec<Emitter>,
+    emitters: Emitters,
     options: RenderOptions,
     /// Unit per-vertex normals (Phong mode only).
     vertex_normals: Vec<[f64; 3]>,
@@ -516,7 +515,7 @@ impl<'a> Renderer<'a> {
             scene,
             solved,
             trace,
-            emitters: Emitter::all(solved),
+            emitters: Emitters::new(&solved.mesh, &solved.emission),
             options,
             vertex_normals: if options.mode == RenderMode::Phong {
                 normals::vertex_normals(scene, &solved.mesh)
@@ -727,10 +726,10 @@ impl<'a> Renderer<'a> {
                         return 0;
                     };
                     let mut rng = Pcg32::new(self.options.seed, k as u64);
-                    let em = &self.emitters[rng.below(self.emitters.len() as u32) as usize];
-                    let q = em.sample(&mut rng);
-                    let _ =
-                        std::hint::black_box(self.trace.visible(sp.point, sp.patch, q, em.patch));
+                    let k = rng.below(self.emitters.len() as u32) as usize;
+                    let q = self.emitters.point_random(k, &mut rng);
+                    let e = self.emitters.patch(k);
+                    let _ = std::hint::black_box(self.trace.visible(sp.point, sp.patch, q, e));
                     1
                 })
                 .sum()
@@ -802,9 +801,8 @@ impl Renderer<'_> {
 
     /// The centroid of the first emitting patch (a light position for benchmarks), if any.
     pub fn first_emitter_centroid(&self) -> Option<DVec3> {
-        self.emitters
-            .first()
-            .map(|e| self.solved.mesh.patches[e.patch as usize].centroid)
+        (!self.emitters.is_empty())
+            .then(|| self.solved.mesh.patches[self.emitters.patch(0) as usize].centroid)
     }
 }
 

@@ -500,7 +500,7 @@ pub fn run_study(
             let trace = TraceMesh::new(mesh);
             let mesh_s = t.elapsed().as_secs_f64();
             let n = meshed.len();
-            let emitters = pipeline::emitting_patches(&meshed.emission);
+            let emitters = crate::light::emitting_patches(&meshed.emission);
             let (exact_patch, exact_vertex) = cases::exact(case, &inst, mesh);
             for (config, limit) in &methods {
                 if n > *limit {

@@ -1,0 +1,275 @@
+//! Light sources behind one small interface, [`LightSource`]: sample a point of the source,
+//! give the irradiance arriving at a receiving point with its visibility, give the total power.
+//! The final gather and the highlights (`render`), the first shot of the radiosity pass
+//! ([`direct_irradiance`]) and the reference path tracer (`reference`) read light through it,
+//! so a new kind of source is one new file here.
+//!
+//! - [`point`]: isotropic point lights (`I` W/sr at a point): `H = I cos(theta) / r^2` behind one
+//!   shadow ray; the first shot of the radiosity pass.
+//! - [`emitter`]: the emitting patches of the mesh (Lambertian, constant exitance `E` per patch):
+//!   `H = sum_S E_S F_S V_S` from exact point-to-polygon factors, with shadow rays spread over a
+//!   surface's patches by those factors, or points sampled by power for next-event estimation.
+//!
+//! Visibility is the caller's: a source asks `visible(target)` for each shadow ray it wants, so
+//! the caller decides what occludes (mesh, render-only spheres) and may cache or count rays.
+
+pub mod emitter;
+pub mod point;
+
+use glam::{DVec2, DVec3};
+
+use crate::color::Rgb;
+use crate::sampling::Pcg32;
+
+pub use emitter::{emitting_patches, is_emitter, Emitters};
+pub use point::{
+    direct_irradiance, patch_solid_angle, triangle_solid_angle, DirectLight, PointLights,
+    DEFAULT_LIGHT_SAMPLES,
+};
+
+/// A point that receives light, on the front side of its surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Receiver {
+    pub point: DVec3,
+    /// Unit normal that weighs the light (the shading normal).
+    pub normal: DVec3,
+    /// Unit geometric normal: light from behind its plane does not arrive.
+    pub geometric: DVec3,
+    /// The patch the point is on (it does not light itself), if any.
+    pub patch: Option<u32>,
+}
+
+/// The end of one shadow ray: a point of a source.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Target {
+    /// The element of the source: the light's index, or the emitter's index.
+    pub element: usize,
+    pub point: DVec3,
+    /// The patch the point is on (None for a point light).
+    pub patch: Option<u32>,
+}
+
+/// An irradiance estimate at a receiver, W/m² per channel.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Irradiance {
+    pub value: Rgb,
+    /// Variance of `value` (0 where it is exact).
+    pub variance: Rgb,
+    /// Shadow rays asked for.
+    pub shadow_rays: u64,
+}
+
+/// A point of a source sampled for next-event estimation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightSample {
+    /// The point, and the element and patch it belongs to.
+    pub target: Target,
+    /// Unit normal of the emitting surface (None for a point light).
+    pub normal: Option<DVec3>,
+    /// Exitance `E` of an emitting surface (W/m²), or intensity `I` of a point light (W/sr).
+    pub radiant: Rgb,
+    /// The probability of the element times the area density of the point on it (1/m²), or
+    /// the element's probability alone for a point light (a delta in position).
+    pub pdf: f64,
+}
+
+/// A kind of light source. Required: [`LightSource::power`], [`LightSource::sample`] and
+/// [`LightSource::add_irradiance`]; the rest has defaults.
+pub trait LightSource {
+    /// The power the source radiates, W per channel.
+    fn power(&self) -> Rgb;
+
+    /// A point of the source for `u` in [0,1)^2 (strata of `u` stay strata), None for a source
+    /// without power.
+    fn sample(&self, u: DVec2) -> Option<LightSample>;
+
+    /// Adds the irradiance the source gives receiver `at` to `out` (value, variance and rays,
+    /// term by term, so sums over several sources keep their order), with `samples` shadow
+    /// rays per element where an estimate needs them; `visible(target)` answers each ray.
+    fn add_irradiance(
+        &self,
+        at: &Receiver,
+        samples: u32,
+        visible: &mut dyn FnMut(&Target) -> bool,
+        rng: &mut Pcg32,
+        out: &mut Irradiance,
+    );
+
+    /// The irradiance the source alone gives receiver `at` ([`LightSource::add_irradiance`]).
+    fn irradiance(
+        &self,
+        at: &Receiver,
+        samples: u32,
+        visible: &mut dyn FnMut(&Target) -> bool,
+        rng: &mut Pcg32,
+    ) -> Irradiance {
+        let mut out = Irradiance::default();
+        self.add_irradiance(at, samples, visible, rng, &mut out);
+        out
+    }
+
+    /// Whether the source radiates nothing.
+    fn is_dark(&self) -> bool {
+        self.power().iter().all(|&p| p <= 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::color::Rgb;
+    use crate::form_factor::closed_form::element_to_parallel_rectangle_corner;
+    use crate::scene::PointLight;
+    use meshing::{mesh_surfaces, MeshOptions, Polygon, SurfaceFaces};
+    use std::f64::consts::PI;
+
+    fn receiver(point: DVec3, normal: DVec3) -> Receiver {
+        Receiver {
+            point,
+            normal,
+            geometric: normal,
+            patch: None,
+        }
+    }
+
+    #[test]
+    fn point_light_gives_i_cos_over_d_squared() {
+        let lights = [PointLight {
+            position: DVec3::new(0.0, 0.0, 3.0),
+            intensity: Rgb::new(2.0, 4.0, 0.0),
+        }];
+        let source = PointLights::new(&lights);
+        let mut rng = Pcg32::new(1, 0);
+        let at = receiver(DVec3::X, DVec3::Z);
+        let h = source.irradiance(&at, 1, &mut |_| true, &mut rng);
+        // d = (-1, 0, 3): cos = 3 / sqrt(10), d^2 = 10.
+        let cos = 3.0 / 10f64.sqrt();
+        for c in 0..3 {
+            let expected = lights[0].intensity.0[c] * cos / 10.0;
+            assert!((h.value[c] - expected).abs() <= 1e-15 * expected, "{h:?}");
+        }
+        assert_eq!((h.variance, h.shadow_rays), (Rgb::splat(0.0), 1));
+        // Hidden, or seen from behind: nothing arrives.
+        let dark = source.irradiance(&at, 1, &mut |_| false, &mut rng);
+        assert_eq!(dark.value, Rgb::splat(0.0));
+        let behind = source.irradiance(&receiver(DVec3::X, -DVec3::Z), 1, &mut |_| true, &mut rng);
+        assert_eq!((behind.value, behind.shadow_rays), (Rgb::splat(0.0), 0));
+        // Power 4 pi I; a sample is the light itself, picked with probability 1.
+        assert_eq!(source.power(), Rgb::new(8.0 * PI, 16.0 * PI, 0.0));
+        let s = source.sample(DVec2::new(0.3, 0.6)).expect("a bright light");
+        assert_eq!(
+            (s.target.point, s.pdf, s.radiant),
+            (lights[0].position, 1.0, Rgb::new(2.0, 4.0, 0.0))
+        );
+        assert!(!source.is_dark() && PointLights::new(&[]).is_dark());
+    }
+
+    /// A 2 x 2 square at height `c` facing down (-z), meshed into 4 x 4 patches.
+    fn emitting_square(c: f64) -> meshing::Mesh {
+        let square = Polygon::new(vec![
+            DVec3::new(-1.0, -1.0, c),
+            DVec3::new(-1.0, 1.0, c),
+            DVec3::new(1.0, 1.0, c),
+            DVec3::new(1.0, -1.0, c),
+        ])
+        .expect("a valid square");
+        let options = MeshOptions {
+            max_edge: 0.5,
+            ..MeshOptions::default()
+        };
+        mesh_surfaces(
+            &[SurfaceFaces {
+                faces: vec![square],
+            }],
+            &options,
+        )
+        .expect("meshing")
+    }
+
+    #[test]
+    fn emitting_square_on_its_axis_matches_howell() {
+        let c = 1.5;
+        let mesh = emitting_square(c);
+        assert_eq!(mesh.patches.len(), 16);
+        let e = Rgb::new(2.0, 1.0, 0.5);
+        let emitters = Emitters::new(&mesh, &vec![e; 16]);
+        // Howell B-3 by superposition of four corner rectangles 1 x 1 at distance c.
+        let f = 4.0 * element_to_parallel_rectangle_corner(1.0, 1.0, c);
+        let mut rng = Pcg32::new(3, 0);
+        let at = receiver(DVec3::ZERO, DVec3::Z);
+        let h = emitters.irradiance(&at, 16, &mut |t| t.patch.is_some(), &mut rng);
+        for (ch, (&got, &e)) in h.value.iter().zip(&e).enumerate() {
+            let expected = e * f;
+            assert!(
+                (got - expected).abs() <= 1e-12 * expected,
+                "channel {ch}: {got} vs E F = {expected} (F = {f})"
+            );
+        }
+        // Wholly visible: exact, no variance; 16 rays, every one in front.
+        assert_eq!((h.variance, h.shadow_rays), (Rgb::splat(0.0), 16));
+        // Half the rays blocked: half the light, with a binomial variance.
+        let mut k = 0;
+        let half = emitters.irradiance(
+            &at,
+            16,
+            &mut |_| {
+                k += 1;
+                k % 2 == 0
+            },
+            &mut rng,
+        );
+        assert!((half.value[0] - 0.5 * e[0] * f).abs() <= 1e-12 * e[0] * f);
+        let var = (e[0] * f).powi(2) * 0.25 / 15.0;
+        assert!((half.variance[0] - var).abs() <= 1e-12 * var, "{half:?}");
+    }
+
+    #[test]
+    fn emitter_power_and_samples() {
+        let mesh = emitting_square(1.0);
+        let n = mesh.patches.len();
+        let mut emission = vec![Rgb::splat(0.0); n];
+        for (i, e) in emission.iter_mut().enumerate().skip(1) {
+            *e = Rgb::new(i as f64, 0.5, 0.0);
+        }
+        let emitters = Emitters::new(&mesh, &emission);
+        assert_eq!(emitters.len(), n - 1);
+        assert_eq!(
+            emitting_patches(&emission),
+            (1..n as u32).collect::<Vec<_>>()
+        );
+        // Total power: sum A_i E_i exactly, in mesh order.
+        let mut expected = Rgb::splat(0.0);
+        for (p, e) in mesh
+            .patches
+            .iter()
+            .zip(&emission)
+            .filter(|(_, e)| is_emitter(e))
+        {
+            for c in 0..3 {
+                expected[c] += p.area * e[c];
+            }
+        }
+        assert_eq!(emitters.power(), expected);
+        assert!((expected[1] - 0.5 * 4.0 * 15.0 / 16.0).abs() < 1e-12);
+        // Pick probabilities by power A_i max_c E_i sum to 1; samples lie on their patch with
+        // density P(i) / A_i.
+        let total: f64 = (0..n as u32).map(|i| emitters.pick_probability(i)).sum();
+        assert!((total - 1.0).abs() < 1e-15 && emitters.pick_probability(0) == 0.0);
+        for k in 0..64 {
+            let u = DVec2::new((k as f64 + 0.5) / 64.0, 0.37);
+            let s = emitters.sample(u).expect("emitters");
+            let j = s.target.patch.expect("a patch") as usize;
+            let p = &mesh.patches[j];
+            assert!((s.target.point - p.centroid).abs().max_element() <= 0.25 + 1e-12);
+            assert!((s.target.point.z - 1.0).abs() < 1e-15);
+            let pdf = emitters.pick_probability(j as u32) / p.area;
+            assert_eq!(
+                (s.pdf, s.radiant, s.normal),
+                (pdf, emission[j], Some(p.normal))
+            );
+        }
+        assert!(Emitters::new(&mesh, &vec![Rgb::splat(0.0); n])
+            .sample(DVec2::ZERO)
+            .is_none());
+    }
+}
