@@ -6,9 +6,6 @@
 //! `(I - diag(rho) F) B = E`) → [`export`] (per-vertex radiosity to PLY/glTF, the JSON report).
 //! [`pipeline`] strings the stages together; the binary is a thin CLI over it.
 
-// Prints and uses anyhow: the binary's, built only with it until it moves there.
-#[cfg(feature = "cli")]
-pub mod bench;
 pub mod color;
 pub mod export;
 pub mod form_factor;

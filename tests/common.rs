@@ -3,6 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use glam::DVec3;
+use radiosity::meshing::{Mesh, Patch, SurfaceId};
 use radiosity::pipeline::{self, NoProgress, SolveOptions, Solved};
 use radiosity::scene::{self, Scene};
 
@@ -116,4 +118,101 @@ pub fn cube_faces() -> Vec<(&'static str, [[f64; 3]; 4])> {
             [[0., 1., 0.], [1., 1., 0.], [1., 1., 1.], [0., 1., 1.]],
         ),
     ]
+}
+
+/// A Cornell-like box: five walls of a 5.5-unit cube open at `z = 5.5` (front faces inward),
+/// a short (1.65) and a tall (3.3) block of 1.65 × 1.65 footprint turned by ∓17° (five faces
+/// each, outward), every face a structured grid of quads no longer than `max_edge`.
+/// About `189 / max_edge²` patches; one surface per face.
+///
+/// Precondition: `max_edge` finite and > 0.
+pub fn cornell_like_box(max_edge: f64) -> Mesh {
+    let mut b = GridBuilder::default();
+    let s = 5.5;
+    let o = DVec3::ZERO;
+    // Walls: floor, ceiling, back, left, right; normals inward.
+    b.quad(o, s * DVec3::Z, s * DVec3::X, DVec3::Y, max_edge);
+    b.quad(
+        s * DVec3::Y,
+        s * DVec3::X,
+        s * DVec3::Z,
+        -DVec3::Y,
+        max_edge,
+    );
+    b.quad(o, s * DVec3::X, s * DVec3::Y, DVec3::Z, max_edge);
+    b.quad(o, s * DVec3::Y, s * DVec3::Z, DVec3::X, max_edge);
+    b.quad(
+        s * DVec3::X,
+        s * DVec3::Z,
+        s * DVec3::Y,
+        -DVec3::X,
+        max_edge,
+    );
+    let side = 1.65;
+    for (centre, height, angle) in [
+        (DVec3::new(3.9, 0.0, 3.9), side, -17f64.to_radians()),
+        (DVec3::new(1.5, 0.0, 1.7), 2.0 * side, 17f64.to_radians()),
+    ] {
+        let ex = side * DVec3::new(angle.cos(), 0.0, angle.sin());
+        let ez = side * DVec3::new(-angle.sin(), 0.0, angle.cos());
+        let base = centre - 0.5 * ex - 0.5 * ez;
+        let up = height * DVec3::Y;
+        // Top, then the four sides; normals outward.
+        b.quad(base + up, ex, ez, DVec3::Y, max_edge);
+        b.quad(base, ex, up, -ez.normalize(), max_edge);
+        b.quad(base + ez, ex, up, ez.normalize(), max_edge);
+        b.quad(base, ez, up, -ex.normalize(), max_edge);
+        b.quad(base + ex, ez, up, ex.normalize(), max_edge);
+    }
+    Mesh::new(b.vertices, b.patches, b.surfaces)
+}
+
+#[derive(Default)]
+struct GridBuilder {
+    vertices: Vec<DVec3>,
+    patches: Vec<Patch>,
+    surfaces: Vec<std::ops::Range<u32>>,
+}
+
+impl GridBuilder {
+    /// The parallelogram `o + a e1 + b e2`, `a, b in [0, 1]`, as a grid of quads whose
+    /// front faces `facing`.
+    fn quad(&mut self, o: DVec3, e1: DVec3, e2: DVec3, facing: DVec3, max_edge: f64) {
+        let (e1, e2) = if e1.cross(e2).dot(facing) >= 0.0 {
+            (e1, e2)
+        } else {
+            (e2, e1)
+        };
+        let nu = (e1.length() / max_edge).ceil().max(1.0) as u32;
+        let nv = (e2.length() / max_edge).ceil().max(1.0) as u32;
+        let first_vertex = self.vertices.len() as u32;
+        for j in 0..=nv {
+            for i in 0..=nu {
+                self.vertices
+                    .push(o + (i as f64 / nu as f64) * e1 + (j as f64 / nv as f64) * e2);
+            }
+        }
+        let surface = SurfaceId(self.surfaces.len() as u32);
+        let first_patch = self.patches.len() as u32;
+        let normal = e1.cross(e2).normalize();
+        for j in 0..nv {
+            for i in 0..nu {
+                let v = |di: u32, dj: u32| first_vertex + (j + dj) * (nu + 1) + i + di;
+                let corners = [v(0, 0), v(1, 0), v(1, 1), v(0, 1)];
+                let p: Vec<DVec3> = corners.iter().map(|&c| self.vertices[c as usize]).collect();
+                let area = 0.5
+                    * ((p[1] - p[0]).cross(p[2] - p[0]).length()
+                        + (p[2] - p[0]).cross(p[3] - p[0]).length());
+                self.patches.push(Patch {
+                    corners,
+                    corner_count: 4,
+                    surface,
+                    area,
+                    centroid: 0.25 * (p[0] + p[1] + p[2] + p[3]),
+                    normal,
+                });
+            }
+        }
+        self.surfaces.push(first_patch..self.patches.len() as u32);
+    }
 }

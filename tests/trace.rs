@@ -3,9 +3,9 @@
 
 use glam::{DMat3, DVec2, DVec3};
 use radiosity::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
-use radiosity::trace::{
-    cornell_like_box, intersect_triangle, sample_queries, Bvh, Hit, Ray, TraceMesh, OFFSET_ULPS,
-};
+use radiosity::trace::{intersect_triangle, sample_queries, Bvh, Hit, Ray, TraceMesh, OFFSET_ULPS};
+
+use crate::common::cornell_like_box;
 
 fn random_unit(rng: &mut Pcg32) -> DVec3 {
     loop {

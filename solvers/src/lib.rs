@@ -17,6 +17,8 @@
 // Index loops over parallel per-patch arrays (B, dB, rho, A) read closer to the maths.
 #![allow(clippy::needless_range_loop)]
 
+// Measurements and synthetic systems for benchmarks and tests (feature `bench`).
+#[cfg(any(test, feature = "bench"))]
 pub mod bench;
 pub mod gauss_seidel;
 pub mod jacobi;
@@ -30,6 +32,7 @@ pub mod shooting;
 pub mod sparse;
 mod util;
 
+#[cfg(any(test, feature = "bench"))]
 pub use bench::{bench_solvers, BenchRow};
 pub use gauss_seidel::GaussSeidelSolver;
 pub use jacobi::JacobiSolver;

@@ -12,7 +12,7 @@
 //! any-hit takes them in slot order, which on the Cornell box costs 24% fewer instructions
 //! per ray than sorting and visits about as many nodes. Measured on the Cornell-like box the
 //! 4-wide tree is about 2-3x the rays per second of the binary f64 tree with direction-sign
-//! ordering that it replaced (see `measure_throughput`; instruction counts per query with
+//! ordering that it replaced (the `bench` subcommand's ray table; instruction counts per query with
 //! `examples/trace_rays.rs` under `valgrind --tool=cachegrind`).
 //!
 //! Boxes are stored in f32, rounded outward, and the slab test (Williams et al. 2005, "An

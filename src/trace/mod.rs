@@ -8,11 +8,12 @@
 //! excluding their own patch ([`TraceMesh::visible`]), so they never hit where they start.
 //!
 //! [`TraceMesh`] wraps a [`Bvh`] over the fan triangles of a [`meshing::Mesh`]'s patches, in
-//! patch order, with the triangle → patch map. [`measure_throughput`] times the queries on
-//! form-factor-like rays for the `bench` subcommand.
+//! patch order, with the triangle → patch map. With the `bench` feature, [`queries`] samples
+//! form-factor-like rays, the workload the `bench` subcommand times.
 
-mod bench;
 mod bvh;
+#[cfg(feature = "bench")]
+pub mod queries;
 mod ray;
 mod sphere;
 mod triangle;
@@ -22,8 +23,9 @@ use std::ops::Range;
 use glam::DVec3;
 use meshing::Mesh;
 
-pub use bench::{cornell_like_box, measure_throughput, sample_queries, Query, Throughput};
 pub use bvh::{Aabb, Bvh, MAX_COORDINATE};
+#[cfg(feature = "bench")]
+pub use queries::{sample_queries, Query};
 pub use ray::{offset_ray_origin, Hit, Ray, OFFSET_ULPS};
 pub use sphere::{Sphere, MAX_SEGMENTS, MIN_SEGMENTS};
 pub use triangle::{intersect_triangle, PreparedRay, TriangleHit};

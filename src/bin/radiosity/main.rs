@@ -14,6 +14,8 @@ use radiosity::render::{self, Accel, RenderMode, RenderOptions};
 use radiosity::scene::{self, Scene};
 use radiosity::solvers::{SolverKind, SolverOptions};
 
+mod bench;
+
 /// Finite-element radiosity: scene in, per-vertex radiosity out.
 ///
 /// With no arguments, solves the built-in Cornell box and writes its outputs to out/.
@@ -391,7 +393,7 @@ fn main() -> ExitCode {
         Some(Command::Solve(args)) => run_solve(&args, &ImageArgs::solve_default()),
         Some(Command::Render(args)) => run_solve(&args.solve, &args.image),
         Some(Command::Viewfactors(args)) => run_viewfactors(&args),
-        Some(Command::Bench(args)) => radiosity::bench::run(args.quick),
+        Some(Command::Bench(args)) => bench::run(args.quick),
         Some(Command::Study(args)) => run_study(&args),
         Some(Command::Sphereflake(args)) => run_sphereflake(&args),
     };

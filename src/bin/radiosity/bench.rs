@@ -28,16 +28,17 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use glam::DVec3;
+use rayon::prelude::*;
 
-use crate::form_factor::{self, FormFactorKind, FormFactorMethod, FormFactorParams};
-use crate::pipeline::{self, SolveOptions, Solved};
-use crate::render::{
+use radiosity::form_factor::{self, FormFactorKind, FormFactorMethod, FormFactorParams};
+use radiosity::pipeline::{self, SolveOptions, Solved};
+use radiosity::render::{
     self, Accel, Camera, RayThroughput, RenderMode, RenderOptions, RenderStats, Renderer,
     SpecularSphere,
 };
-use crate::scene::{self, CameraSpec, Scene};
-use crate::trace::{measure_throughput, TraceMesh};
-use solvers::{Problem, SolverKind};
+use radiosity::scene::{self, CameraSpec, Scene};
+use radiosity::solvers::{self, Problem, SolverKind};
+use radiosity::trace::{sample_queries, Bvh, Query, TraceMesh};
 
 /// Rows sampled for the form-factor error column.
 const SAMPLE_ROWS: usize = 48;
@@ -250,6 +251,57 @@ pub fn run(quick: bool) -> Result<()> {
     Ok(())
 }
 
+/// Queries per parallel work item of the ray table's timing.
+const CHUNK: usize = 4096;
+
+/// One row of the ray-query table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Throughput {
+    triangles: usize,
+    /// Wall time of [`Bvh::build`] on the same triangles, in seconds.
+    build_seconds: f64,
+    /// [`Bvh::closest_hit`] per second, `t` in `(0, ∞)`.
+    closest_hit_per_s: f64,
+    /// [`Bvh::any_hit`] per second, `t` in `(0, ∞)`.
+    any_hit_per_s: f64,
+}
+
+/// Times the BVH build, then closest-hit and any-hit queries on `rays` form-factor-like rays
+/// each ([`sample_queries`], generated before timing); an empty mesh gives zero rates.
+fn measure_throughput(trace: &TraceMesh, rays: usize, seed: u64) -> Throughput {
+    let bvh = trace.bvh();
+    let triangles: Vec<[DVec3; 3]> = (0..bvh.len() as u32).map(|p| bvh.triangle(p)).collect();
+    let start = Instant::now();
+    let rebuilt = Bvh::build(triangles);
+    let build_seconds = start.elapsed().as_secs_f64();
+    drop(rebuilt);
+    let mut out = Throughput {
+        triangles: bvh.len(),
+        build_seconds,
+        closest_hit_per_s: 0.0,
+        any_hit_per_s: 0.0,
+    };
+    if trace.patch_count() == 0 || rays == 0 {
+        return out;
+    }
+
+    let queries = sample_queries(trace, rays, seed);
+
+    let time = |f: &(dyn Fn(&Query) -> bool + Sync)| {
+        let start = Instant::now();
+        let count: usize = queries
+            .par_chunks(CHUNK)
+            .map(|c| c.iter().filter(|q| f(q)).count())
+            .sum();
+        (rays as f64 / start.elapsed().as_secs_f64(), count)
+    };
+    // Warm-up: page in the nodes and spin up the pool.
+    time(&|q| bvh.any_hit(&q.ray, 0.0, f64::INFINITY));
+    out.closest_hit_per_s = time(&|q| bvh.closest_hit(&q.ray, 0.0, f64::INFINITY).is_some()).0;
+    out.any_hit_per_s = time(&|q| bvh.any_hit(&q.ray, 0.0, f64::INFINITY)).0;
+    out
+}
+
 /// Sphereflake level of the ray table (7381 spheres).
 const FLAKE_LEVEL: u32 = 4;
 
@@ -459,7 +511,6 @@ fn rows_with_error(
     sample: &[usize],
     n: usize,
 ) -> (Vec<Vec<f64>>, f64) {
-    use rayon::prelude::*;
     let out: Vec<(Vec<f64>, f64)> = sample
         .par_iter()
         .map(|&i| {
@@ -472,7 +523,7 @@ fn rows_with_error(
     (out.into_iter().map(|r| r.0).collect(), max_err)
 }
 
-fn emitting_patches(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<u32> {
+fn emitting_patches(scene: &Scene, mesh: &radiosity::meshing::Mesh) -> Vec<u32> {
     let (_, emission) = pipeline::patch_materials(scene, mesh);
     (0..mesh.patches.len() as u32)
         .filter(|&i| emission[i as usize].iter().any(|&e| e > 0.0))
