@@ -50,12 +50,12 @@ use std::f64::consts::PI;
 use glam::{DVec2, DVec3};
 
 use super::gouraud::SurfacePoint;
-use super::{RenderOptions, Sample, Tracer};
+use super::{RenderOptions, Sample};
 use crate::form_factor::analytic::point_to_polygon;
 use crate::pipeline::Solved;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, uniform_triangle, Pcg32};
 use crate::scene::PointLight;
-use crate::trace::Ray;
+use crate::trace::{Ray, Tracer};
 
 /// An emitting patch, ready for sampling.
 #[derive(Clone, Debug)]

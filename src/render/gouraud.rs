@@ -11,9 +11,8 @@ use std::f64::consts::PI;
 
 use glam::DVec3;
 
-use super::Tracer;
 use crate::pipeline::Solved;
-use crate::trace::Hit;
+use crate::trace::{Hit, Tracer};
 
 /// Where a ray met the mesh, with what interpolation needs.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -17,7 +17,7 @@
 //! | `gather_rays` | `gather`: hemisphere rays per sample | 64 | indirect noise ~ N^-1/2 |
 //! | `shadow_rays` | `gather`: shadow rays per emitting surface and sample | 16 | penumbra noise |
 //! | `seed` | seed of every pixel's stream | 1 | — |
-//! | `accel` | `bvh` ([`crate::trace`]) or `grid` ([`grid`], 3D-DDA) for mesh and spheres | `bvh` | time only |
+//! | `accel` | `bvh` ([`crate::trace`]) or `grid` ([`crate::trace::grid`], 3D-DDA) for mesh and spheres | `bvh` | time only |
 //! | `highlight` | lobe of point-light highlights: `blinn` or `phong` ([`shade`]) | `blinn` | — |
 //!
 //! On top of any mode, the second pass of the two-pass method ([`shade`]): materials with
@@ -41,7 +41,6 @@ pub mod extras;
 pub mod false_color;
 pub mod gather;
 pub mod gouraud;
-pub mod grid;
 pub mod image;
 pub mod normals;
 pub mod shade;
@@ -52,7 +51,6 @@ pub mod whitted;
 
 pub use camera::Camera;
 pub use gouraud::SurfacePoint;
-pub use grid::Grid;
 pub use image::{Image, PfmError};
 pub use shade::{Highlight, TracedSphere};
 pub use sphere::{sphereflake, sphereflake_scene, Sphere};
@@ -69,7 +67,8 @@ use rayon::prelude::*;
 use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
-use crate::trace::{Hit, Ray, TraceMesh, OFFSET_ULPS};
+pub use crate::trace::{Accel, UnknownAccel};
+use crate::trace::{Ray, Tracer};
 use gather::Emitter;
 
 /// Side of the square tiles rendered in parallel, pixels.
@@ -124,160 +123,6 @@ impl std::str::FromStr for RenderMode {
             .ok_or_else(|| UnknownRenderMode {
                 name: s.to_string(),
             })
-    }
-}
-
-/// The acceleration structure the renderer's rays traverse.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Accel {
-    /// The SAH BVH of [`crate::trace`].
-    #[default]
-    Bvh,
-    /// A uniform grid with 3D-DDA ([`grid`]).
-    Grid,
-}
-
-impl Accel {
-    pub fn name(self) -> &'static str {
-        match self {
-            Accel::Bvh => "bvh",
-            Accel::Grid => "grid",
-        }
-    }
-}
-
-/// A name that is not an [`Accel`].
-#[derive(Debug, thiserror::Error)]
-#[error("unknown acceleration structure `{name}` (expected bvh or grid)")]
-pub struct UnknownAccel {
-    pub name: String,
-}
-
-impl std::str::FromStr for Accel {
-    type Err = UnknownAccel;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        [Accel::Bvh, Accel::Grid]
-            .into_iter()
-            .find(|a| a.name().eq_ignore_ascii_case(s.trim()))
-            .ok_or_else(|| UnknownAccel {
-                name: s.to_string(),
-            })
-    }
-}
-
-/// The ray queries of the renderer over the chosen acceleration structure: the same answers
-/// either way (both use the watertight triangle test over the same primitives).
-pub struct Tracer {
-    mesh: TraceMesh,
-    grid: Option<Grid>,
-}
-
-impl Tracer {
-    /// Builds the BVH, and the grid when asked for.
-    pub fn new(mesh: &meshing::Mesh, accel: Accel) -> Tracer {
-        let mesh = TraceMesh::new(mesh);
-        let grid = (accel == Accel::Grid).then(|| Grid::build(mesh.bvh()));
-        Tracer { mesh, grid }
-    }
-
-    /// The BVH and triangle → patch map (present for either structure).
-    pub fn mesh(&self) -> &TraceMesh {
-        &self.mesh
-    }
-
-    /// The nearest hit with `t` in `(t_min, t_max)`.
-    pub fn closest_hit(&self, ray: &Ray, t_min: f64, t_max: f64) -> Option<Hit> {
-        match &self.grid {
-            None => self.mesh.closest_hit(ray, t_min, t_max),
-            Some(g) => g.closest_hit_filtered(ray, t_min, t_max, |_| true),
-        }
-    }
-
-    /// The nearest hit ignoring patch `skip`'s triangles.
-    pub fn closest_hit_except(&self, ray: &Ray, t_min: f64, t_max: f64, skip: u32) -> Option<Hit> {
-        match &self.grid {
-            None => self.mesh.closest_hit_except(ray, t_min, t_max, skip),
-            Some(g) => {
-                let r = self.mesh.patch_prims(skip);
-                g.closest_hit_filtered(ray, t_min, t_max, |p| !r.contains(&p))
-            }
-        }
-    }
-
-    /// The nearest hit among the triangles `prim` for which `accept(prim)` holds.
-    pub fn closest_hit_filtered(
-        &self,
-        ray: &Ray,
-        t_min: f64,
-        t_max: f64,
-        accept: impl Fn(u32) -> bool,
-    ) -> Option<Hit> {
-        match &self.grid {
-            None => self
-                .mesh
-                .bvh()
-                .closest_hit_filtered(ray, t_min, t_max, accept),
-            Some(g) => g.closest_hit_filtered(ray, t_min, t_max, accept),
-        }
-    }
-
-    /// Whether the segment from `origin` (already offset off its surface) to `target` is free
-    /// of the mesh, up to rounding-level contact at `target`.
-    pub fn visible_from(&self, origin: DVec3, target: DVec3) -> bool {
-        let d = target - origin;
-        let dist = d.length();
-        let eps = self.contact_eps();
-        if dist <= 2.0 * eps {
-            return true;
-        }
-        let ray = Ray::new(origin, d / dist);
-        match &self.grid {
-            None => !self.mesh.any_hit(&ray, 0.0, dist - eps),
-            Some(g) => !g.any_hit_filtered(&ray, 0.0, dist - eps, |_| true),
-        }
-    }
-
-    /// [`TraceMesh::visible`] over the chosen structure.
-    pub fn visible(&self, p: DVec3, patch_p: u32, q: DVec3, patch_q: u32) -> bool {
-        let Some(g) = &self.grid else {
-            return self.mesh.visible(p, patch_p, q, patch_q);
-        };
-        let d = q - p;
-        let dist = d.length();
-        let eps = self.contact_eps();
-        if dist <= 2.0 * eps {
-            return true;
-        }
-        let (a, b) = (
-            self.mesh.patch_prims(patch_p),
-            self.mesh.patch_prims(patch_q),
-        );
-        let ray = Ray::new(p, d / dist);
-        !g.any_hit_filtered(&ray, eps, dist - eps, |x| {
-            !a.contains(&x) && !b.contains(&x)
-        })
-    }
-
-    /// Distance within which a hit counts as rounding-level contact with a segment's end
-    /// (as in [`TraceMesh::visible`]).
-    fn contact_eps(&self) -> f64 {
-        OFFSET_ULPS * f64::EPSILON * self.mesh.bvh().error_scale()
-    }
-
-    /// [`TraceMesh::offset_origin`].
-    pub fn offset_origin(&self, p: DVec3, n: DVec3, dir: DVec3) -> DVec3 {
-        self.mesh.offset_origin(p, n, dir)
-    }
-
-    /// The patch triangle `prim` belongs to.
-    pub fn patch_of(&self, prim: u32) -> u32 {
-        self.mesh.patch_of(prim)
-    }
-
-    /// The primitive ids of `patch`'s triangles.
-    pub fn patch_prims(&self, patch: u32) -> std::ops::Range<u32> {
-        self.mesh.patch_prims(patch)
     }
 }
 

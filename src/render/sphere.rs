@@ -8,11 +8,10 @@
 
 use glam::DVec3;
 
-use super::grid::CellGrid;
-use super::Accel;
 use crate::sampling::orthonormal_basis;
-use crate::trace::Ray;
+use crate::trace::grid::CellGrid;
 pub use crate::trace::Sphere;
+use crate::trace::{Accel, Ray};
 
 /// The sphereflake of `level` (0: one sphere) on a base sphere at `center` with `radius`,
 /// its "up" along `axis` (unit): `(9^(level+1) - 1) / 8` spheres, parents before children.

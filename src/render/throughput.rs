@@ -23,7 +23,7 @@ pub struct RayThroughput {
 
 impl<'a> Renderer<'a> {
     /// Times the two ray kinds of a render separately: one closest-hit primary ray per pixel
-    /// centre, then one shadow ray (any-hit, [`super::Tracer::visible`]) from each front-side hit to
+    /// centre, then one shadow ray (any-hit, [`crate::trace::Tracer::visible`]) from each front-side hit to
     /// a uniform point of a uniformly chosen emitter patch. Rates use the wall clock of the
     /// parallel passes (all threads).
     pub fn ray_throughput(&self, camera: &Camera) -> RayThroughput {

@@ -12,10 +12,12 @@
 //! form-factor-like rays, the workload the `bench` subcommand times.
 
 mod bvh;
+pub mod grid;
 #[cfg(feature = "bench")]
 pub mod queries;
 mod ray;
 mod sphere;
+mod tracer;
 mod triangle;
 
 use std::ops::Range;
@@ -24,10 +26,12 @@ use glam::DVec3;
 use meshing::Mesh;
 
 pub use bvh::{Aabb, Bvh, MAX_COORDINATE};
+pub use grid::Grid;
 #[cfg(feature = "bench")]
 pub use queries::{sample_queries, Query};
 pub use ray::{offset_ray_origin, Hit, Ray, OFFSET_ULPS};
 pub use sphere::{Sphere, MAX_SEGMENTS, MIN_SEGMENTS};
+pub use tracer::{Accel, Tracer, UnknownAccel};
 pub use triangle::{intersect_triangle, PreparedRay, TriangleHit};
 
 /// A BVH over the triangles of a patch mesh, with the triangle → patch map.
@@ -113,9 +117,14 @@ impl TraceMesh {
     /// [`TraceMesh::any_hit`] ignoring the triangles of the two patches in `skip` (which may
     /// be equal).
     pub fn any_hit_except(&self, ray: &Ray, t_min: f64, t_max: f64, skip: [u32; 2]) -> bool {
-        let (a, b) = (self.patch_prims(skip[0]), self.patch_prims(skip[1]));
         self.bvh
-            .any_hit_filtered(ray, t_min, t_max, |p| !a.contains(&p) && !b.contains(&p))
+            .any_hit_filtered(ray, t_min, t_max, self.outside(skip))
+    }
+
+    /// Accepts every primitive but the triangles of the two patches in `skip`.
+    fn outside(&self, skip: [u32; 2]) -> impl Fn(u32) -> bool {
+        let (a, b) = (self.patch_prims(skip[0]), self.patch_prims(skip[1]));
+        move |p| !a.contains(&p) && !b.contains(&p)
     }
 
     /// Whether the open segment from `p` (on patch `patch_p`) to `q` (on patch `patch_q`)
@@ -126,14 +135,35 @@ impl TraceMesh {
     /// within `OFFSET_ULPS · ε · scale` of either end (rounding-level contact with a patch
     /// that meets an end patch at an edge) do not count. Coincident points are visible.
     pub fn visible(&self, p: DVec3, patch_p: u32, q: DVec3, patch_q: u32) -> bool {
+        self.visible_by(p, patch_p, q, patch_q, |ray, t_min, t_max, skip| {
+            self.any_hit_except(ray, t_min, t_max, skip)
+        })
+    }
+
+    /// [`TraceMesh::visible`] with the any-hit query `occluded(ray, t_min, t_max, skip)` (over
+    /// the BVH or another structure on the same primitives), `skip` the two end patches.
+    fn visible_by(
+        &self,
+        p: DVec3,
+        patch_p: u32,
+        q: DVec3,
+        patch_q: u32,
+        occluded: impl FnOnce(&Ray, f64, f64, [u32; 2]) -> bool,
+    ) -> bool {
         let d = q - p;
         let dist = d.length();
-        let eps = OFFSET_ULPS * f64::EPSILON * self.bvh.error_scale();
+        let eps = self.contact_eps();
         if dist <= 2.0 * eps {
             return true;
         }
         let ray = Ray::new(p, d / dist);
-        !self.any_hit_except(&ray, eps, dist - eps, [patch_p, patch_q])
+        !occluded(&ray, eps, dist - eps, [patch_p, patch_q])
+    }
+
+    /// Distance within which a hit counts as rounding-level contact with a segment's end:
+    /// `OFFSET_ULPS · ε · scale`.
+    fn contact_eps(&self) -> f64 {
+        OFFSET_ULPS * f64::EPSILON * self.bvh.error_scale()
     }
 
     /// [`offset_ray_origin`] with this scene's error scale.

@@ -17,7 +17,7 @@
 
 use glam::DVec3;
 
-use crate::trace::{Bvh, Hit, PreparedRay, Ray};
+use super::{Bvh, Hit, PreparedRay, Ray};
 
 /// Target triangles per cell.
 pub const DENSITY: f64 = 0.5;
@@ -27,7 +27,7 @@ pub const MAX_RES: usize = 256;
 pub const PAD: f64 = 1e-9;
 
 /// A uniform grid of item lists over axis-aligned boxes (the traversal core, shared by the
-/// triangle [`Grid`] and the sphere grid of [`super::sphere`]).
+/// triangle [`Grid`] and the sphere grid of [`crate::render::sphere`]).
 #[derive(Clone, Debug)]
 pub struct CellGrid {
     lo: DVec3,
