@@ -6,7 +6,8 @@
 //! uniformly into patches no longer than `max_edge` — structured grids for single convex quads,
 //! longest-edge bisection (Rivara 1984) for everything else, its triangles paired into quads
 //! where they form coplanar convex ones — so that patches of one surface
-//! share vertices and the mesh has no T-junctions inside a surface.
+//! share vertices and the mesh has no T-junctions inside a surface. [`sphere`] tessellates a
+//! sphere into such polygons (inscribed, latitude-longitude).
 //!
 //! Key design decision: a [`Patch`] is the unit of the linear system (row `i` of F is patch `i`),
 //! and a mesh vertex is shared only by patches of one surface whose normals lie within the crease
@@ -21,6 +22,7 @@ mod grid;
 mod mesh;
 mod pairing;
 mod polygon;
+pub mod sphere;
 mod subdivide;
 
 pub use mesh::{

@@ -18,7 +18,8 @@ use super::{
     SceneError, Surface,
 };
 use crate::color::Rgb;
-use crate::trace::{Sphere, MAX_COORDINATE, MAX_SEGMENTS, MIN_SEGMENTS};
+use crate::trace::{Sphere, MAX_COORDINATE};
+use meshing::sphere::{tessellate, MAX_SEGMENTS, MIN_SEGMENTS};
 
 /// The only format version this code reads.
 const VERSION: u64 = 1;
@@ -396,7 +397,7 @@ pub(crate) fn parse_json_scene(
     Ok(scene)
 }
 
-/// The surface of a JSON `sphere`: its tessellation ([`Sphere::tessellate`]), each face
+/// The surface of a JSON `sphere`: its tessellation ([`meshing::sphere::tessellate`]), each face
 /// validated like any polygon.
 fn sphere_surface(
     path: &Path,
@@ -434,7 +435,10 @@ fn sphere_surface(
         )));
     }
     let mut faces = Vec::new();
-    for (k, face) in sphere.tessellate(spec.segments).into_iter().enumerate() {
+    for (k, face) in tessellate(sphere.center, sphere.radius, spec.segments)
+        .into_iter()
+        .enumerate()
+    {
         faces.push(
             Polygon::new(face).map_err(|error| SceneError::InvalidPolygon {
                 path: path.to_path_buf(),

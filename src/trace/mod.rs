@@ -30,7 +30,7 @@ pub use grid::Grid;
 #[cfg(feature = "bench")]
 pub use queries::{sample_queries, Query};
 pub use ray::{offset_ray_origin, Hit, Ray, OFFSET_ULPS};
-pub use sphere::{Sphere, MAX_SEGMENTS, MIN_SEGMENTS};
+pub use sphere::Sphere;
 pub use tracer::{Accel, Tracer, UnknownAccel};
 pub use triangle::{intersect_triangle, PreparedRay, TriangleHit};
 
