@@ -43,7 +43,7 @@ pub use operator::{DenseMatrix, FormFactorOperator};
 pub use problem::{
     Control, NoObserver, Observer, Problem, ProblemError, Solution, SolveError, Solver,
 };
-pub use reciprocity::{enforce_reciprocity, reciprocity_deviation, ReciprocityReport};
+pub use reciprocity::reciprocity_deviation;
 pub use shooting::{Shooter, ShootingReport, ShootingSolver};
 pub use sparse::CsrOperator;
 
