@@ -1,7 +1,8 @@
 //! Solver benchmark: time, iterations and memory to reach a relative residual of 1e-6 on
 //! synthetic reciprocal enclosures, and iterations against reflectance beside Jacobi's theory.
 //!
-//! `cargo bench -p radiosity-solvers` (add `-- --quick` to skip n = 16k).
+//! `cargo bench -p radiosity-solvers --features bench --bench solvers` (add `-- --quick` to skip
+//! n = 16k).
 
 use std::time::Instant;
 
