@@ -19,6 +19,8 @@
 // Index loops over parallel per-patch arrays (B, dB, rho, A) read closer to the maths.
 #![allow(clippy::needless_range_loop)]
 
+// Measurements and synthetic systems for benchmarks and tests (feature `bench`).
+#[cfg(any(test, feature = "bench"))]
 pub mod bench;
 pub mod gauss_seidel;
 pub mod jacobi;
@@ -33,6 +35,7 @@ pub mod shooting;
 pub mod sparse;
 mod util;
 
+#[cfg(any(test, feature = "bench"))]
 pub use bench::{bench_solvers, BenchRow};
 pub use gauss_seidel::GaussSeidelSolver;
 pub use jacobi::JacobiSolver;
@@ -44,7 +47,7 @@ pub use problem::{
     Control, NoObserver, Observer, PowerTotals, Problem, ProblemError, ResidualMeasure, Solution,
     SolveError, Solver, Storage,
 };
-pub use reciprocity::{enforce_reciprocity, reciprocity_deviation, ReciprocityReport};
+pub use reciprocity::reciprocity_deviation;
 pub use rgb::Rgb;
 pub use shooting::{Shooter, ShootingReport, ShootingSolver};
 pub use sparse::CsrOperator;

@@ -51,11 +51,11 @@ use std::f64::consts::PI;
 use glam::{DVec2, DVec3};
 
 use super::gouraud::SurfacePoint;
-use super::{RenderOptions, Sample, Tracer};
+use super::{RenderOptions, Sample};
 use crate::light::{Emitters, Irradiance, LightSource, PointLights, Receiver};
 use crate::pipeline::Solved;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, Pcg32};
-use crate::trace::Ray;
+use crate::trace::{Ray, Tracer};
 
 /// The final-gather radiance at surface point `sp` (seen from a primary ray), with its
 /// estimated variance and the rays it cast.

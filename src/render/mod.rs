@@ -17,7 +17,7 @@
 //! | `gather_rays` | `gather`: hemisphere rays per sample | 64 | indirect noise ~ N^-1/2 |
 //! | `shadow_rays` | `gather`: shadow rays per emitting surface and sample | 16 | penumbra noise |
 //! | `seed` | seed of every pixel's stream | 1 | — |
-//! | `accel` | `bvh` ([`crate::trace`]) or `grid` ([`grid`], 3D-DDA) for mesh and spheres | `bvh` | time only |
+//! | `accel` | `bvh` ([`crate::trace`]) or `grid` ([`crate::trace::grid`], 3D-DDA) for mesh and spheres | `bvh` | time only |
 //! | `highlight` | lobe of point-light highlights: `blinn` or `phong` ([`shade`]) | `blinn` | — |
 //!
 //! On top of any mode, the second pass of the two-pass method ([`shade`]): materials with
@@ -40,19 +40,21 @@ pub mod camera;
 pub mod false_color;
 pub mod gather;
 pub mod gouraud;
-pub mod grid;
 pub mod image;
 pub mod normals;
 pub mod shade;
 pub mod sphere;
+#[cfg(feature = "bench")]
+pub mod throughput;
 pub mod whitted;
 
 pub use camera::Camera;
 pub use gouraud::SurfacePoint;
-pub use grid::Grid;
 pub use image::{Image, PfmError};
 pub use shade::{Highlight, TracedSphere};
 pub use sphere::{sphereflake, sphereflake_scene, Sphere};
+#[cfg(feature = "bench")]
+pub use throughput::RayThroughput;
 pub use whitted::{SpecularError, SpecularSphere};
 
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -65,7 +67,8 @@ use crate::light::Emitters;
 use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
-use crate::trace::{Hit, Ray, TraceMesh, OFFSET_ULPS};
+pub use crate::trace::{Accel, UnknownAccel};
+use crate::trace::{Ray, Tracer};
 
 /// Side of the square tiles rendered in parallel, pixels.
 pub const TILE: u32 = 16;
@@ -119,160 +122,6 @@ impl std::str::FromStr for RenderMode {
             .ok_or_else(|| UnknownRenderMode {
                 name: s.to_string(),
             })
-    }
-}
-
-/// The acceleration structure the renderer's rays traverse.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Accel {
-    /// The SAH BVH of [`crate::trace`].
-    #[default]
-    Bvh,
-    /// A uniform grid with 3D-DDA ([`grid`]).
-    Grid,
-}
-
-impl Accel {
-    pub fn name(self) -> &'static str {
-        match self {
-            Accel::Bvh => "bvh",
-            Accel::Grid => "grid",
-        }
-    }
-}
-
-/// A name that is not an [`Accel`].
-#[derive(Debug, thiserror::Error)]
-#[error("unknown acceleration structure `{name}` (expected bvh or grid)")]
-pub struct UnknownAccel {
-    pub name: String,
-}
-
-impl std::str::FromStr for Accel {
-    type Err = UnknownAccel;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        [Accel::Bvh, Accel::Grid]
-            .into_iter()
-            .find(|a| a.name().eq_ignore_ascii_case(s.trim()))
-            .ok_or_else(|| UnknownAccel {
-                name: s.to_string(),
-            })
-    }
-}
-
-/// The ray queries of the renderer over the chosen acceleration structure: the same answers
-/// either way (both use the watertight triangle test over the same primitives).
-pub struct Tracer {
-    mesh: TraceMesh,
-    grid: Option<Grid>,
-}
-
-impl Tracer {
-    /// Builds the BVH, and the grid when asked for.
-    pub fn new(mesh: &meshing::Mesh, accel: Accel) -> Tracer {
-        let mesh = TraceMesh::new(mesh);
-        let grid = (accel == Accel::Grid).then(|| Grid::build(mesh.bvh()));
-        Tracer { mesh, grid }
-    }
-
-    /// The BVH and triangle → patch map (present for either structure).
-    pub fn mesh(&self) -> &TraceMesh {
-        &self.mesh
-    }
-
-    /// The nearest hit with `t` in `(t_min, t_max)`.
-    pub fn closest_hit(&self, ray: &Ray, t_min: f64, t_max: f64) -> Option<Hit> {
-        match &self.grid {
-            None => self.mesh.closest_hit(ray, t_min, t_max),
-            Some(g) => g.closest_hit_filtered(ray, t_min, t_max, |_| true),
-        }
-    }
-
-    /// The nearest hit ignoring patch `skip`'s triangles.
-    pub fn closest_hit_except(&self, ray: &Ray, t_min: f64, t_max: f64, skip: u32) -> Option<Hit> {
-        match &self.grid {
-            None => self.mesh.closest_hit_except(ray, t_min, t_max, skip),
-            Some(g) => {
-                let r = self.mesh.patch_prims(skip);
-                g.closest_hit_filtered(ray, t_min, t_max, |p| !r.contains(&p))
-            }
-        }
-    }
-
-    /// The nearest hit among the triangles `prim` for which `accept(prim)` holds.
-    pub fn closest_hit_filtered(
-        &self,
-        ray: &Ray,
-        t_min: f64,
-        t_max: f64,
-        accept: impl Fn(u32) -> bool,
-    ) -> Option<Hit> {
-        match &self.grid {
-            None => self
-                .mesh
-                .bvh()
-                .closest_hit_filtered(ray, t_min, t_max, accept),
-            Some(g) => g.closest_hit_filtered(ray, t_min, t_max, accept),
-        }
-    }
-
-    /// Whether the segment from `origin` (already offset off its surface) to `target` is free
-    /// of the mesh, up to rounding-level contact at `target`.
-    pub fn visible_from(&self, origin: DVec3, target: DVec3) -> bool {
-        let d = target - origin;
-        let dist = d.length();
-        let eps = self.contact_eps();
-        if dist <= 2.0 * eps {
-            return true;
-        }
-        let ray = Ray::new(origin, d / dist);
-        match &self.grid {
-            None => !self.mesh.any_hit(&ray, 0.0, dist - eps),
-            Some(g) => !g.any_hit_filtered(&ray, 0.0, dist - eps, |_| true),
-        }
-    }
-
-    /// [`TraceMesh::visible`] over the chosen structure.
-    pub fn visible(&self, p: DVec3, patch_p: u32, q: DVec3, patch_q: u32) -> bool {
-        let Some(g) = &self.grid else {
-            return self.mesh.visible(p, patch_p, q, patch_q);
-        };
-        let d = q - p;
-        let dist = d.length();
-        let eps = self.contact_eps();
-        if dist <= 2.0 * eps {
-            return true;
-        }
-        let (a, b) = (
-            self.mesh.patch_prims(patch_p),
-            self.mesh.patch_prims(patch_q),
-        );
-        let ray = Ray::new(p, d / dist);
-        !g.any_hit_filtered(&ray, eps, dist - eps, |x| {
-            !a.contains(&x) && !b.contains(&x)
-        })
-    }
-
-    /// Distance within which a hit counts as rounding-level contact with a segment's end
-    /// (as in [`TraceMesh::visible`]).
-    fn contact_eps(&self) -> f64 {
-        OFFSET_ULPS * f64::EPSILON * self.mesh.bvh().error_scale()
-    }
-
-    /// [`TraceMesh::offset_origin`].
-    pub fn offset_origin(&self, p: DVec3, n: DVec3, dir: DVec3) -> DVec3 {
-        self.mesh.offset_origin(p, n, dir)
-    }
-
-    /// The patch triangle `prim` belongs to.
-    pub fn patch_of(&self, prim: u32) -> u32 {
-        self.mesh.patch_of(prim)
-    }
-
-    /// The primitive ids of `patch`'s triangles.
-    pub fn patch_prims(&self, patch: u32) -> std::ops::Range<u32> {
-        self.mesh.patch_prims(patch)
     }
 }
 
@@ -684,125 +533,6 @@ impl<'a> Renderer<'a> {
             std_error: Image::from_pixels(w, h, std_error).expect("one value per pixel"),
             stats,
         })
-    }
-}
-
-/// Primary and shadow ray rates of one acceleration structure ([`Renderer::ray_throughput`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RayThroughput {
-    pub accel: Accel,
-    pub primary: u64,
-    pub primary_per_s: f64,
-    pub shadow: u64,
-    pub shadow_per_s: f64,
-}
-
-impl<'a> Renderer<'a> {
-    /// Times the two ray kinds of a render separately: one closest-hit primary ray per pixel
-    /// centre, then one shadow ray (any-hit, [`Tracer::visible`]) from each front-side hit to
-    /// a uniform point of a uniformly chosen emitter patch. Rates use the wall clock of the
-    /// parallel passes (all threads).
-    pub fn ray_throughput(&self, camera: &Camera) -> RayThroughput {
-        let (w, h) = (camera.width, camera.height);
-        let t = Instant::now();
-        let hits: Vec<Option<SurfacePoint>> = (0..w * h)
-            .into_par_iter()
-            .map(|k| {
-                let ray = camera.ray(f64::from(k % w) + 0.5, f64::from(k / w) + 0.5);
-                self.trace
-                    .closest_hit(&ray, 0.0, f64::INFINITY)
-                    .map(|hit| SurfacePoint::of_hit(self.solved, &self.trace, &hit))
-            })
-            .collect();
-        let primary_s = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let shadow: u64 = if self.emitters.is_empty() {
-            0
-        } else {
-            hits.par_iter()
-                .enumerate()
-                .map(|(k, sp)| {
-                    let Some(sp) = sp.filter(|sp| sp.front) else {
-                        return 0;
-                    };
-                    let mut rng = Pcg32::new(self.options.seed, k as u64);
-                    let k = rng.below(self.emitters.len() as u32) as usize;
-                    let q = self.emitters.point_random(k, &mut rng);
-                    let e = self.emitters.patch(k);
-                    let _ = std::hint::black_box(self.trace.visible(sp.point, sp.patch, q, e));
-                    1
-                })
-                .sum()
-        };
-        let shadow_s = t.elapsed().as_secs_f64();
-        let primary = u64::from(w) * u64::from(h);
-        RayThroughput {
-            accel: self.options.accel,
-            primary,
-            primary_per_s: primary as f64 / primary_s.max(1e-9),
-            shadow,
-            shadow_per_s: shadow as f64 / shadow_s.max(1e-9),
-        }
-    }
-}
-
-impl Renderer<'_> {
-    /// Times rays against the specular spheres alone (the sphereflake benchmark): one
-    /// closest-hit primary ray per pixel centre, then from each sphere hit one shadow ray
-    /// toward `light` (nearest-hit query bounded by the light's distance). None without
-    /// spheres.
-    pub fn sphere_throughput(&self, camera: &Camera, light: DVec3) -> Option<RayThroughput> {
-        if self.spheres.is_empty() {
-            return None;
-        }
-        let (w, h) = (camera.width, camera.height);
-        let nearest = |ray: &Ray, t_max: f64| {
-            self.sphere_index.closest(ray, t_max, |k, limit| {
-                self.spheres[k].sphere.intersect(ray, 0.0, limit)
-            })
-        };
-        let t = Instant::now();
-        let hits: Vec<Option<(usize, DVec3)>> = (0..w * h)
-            .into_par_iter()
-            .map(|k| {
-                let ray = camera.ray(f64::from(k % w) + 0.5, f64::from(k / w) + 0.5);
-                nearest(&ray, f64::INFINITY).map(|(s, t)| (s, ray.at(t)))
-            })
-            .collect();
-        let primary_s = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let shadow: u64 = hits
-            .par_iter()
-            .map(|hit| {
-                let Some((k, p)) = *hit else { return 0 };
-                let s = &self.spheres[k].sphere;
-                let to = light - p;
-                let dist = to.length();
-                if dist == 0.0 {
-                    return 0;
-                }
-                let dir = to / dist;
-                let scale = s.center.abs().max_element() + s.radius;
-                let origin = crate::trace::offset_ray_origin(p, s.normal(p), dir, scale);
-                let _ = std::hint::black_box(nearest(&Ray::new(origin, dir), dist));
-                1
-            })
-            .sum();
-        let shadow_s = t.elapsed().as_secs_f64();
-        let primary = u64::from(w) * u64::from(h);
-        Some(RayThroughput {
-            accel: self.options.accel,
-            primary,
-            primary_per_s: primary as f64 / primary_s.max(1e-9),
-            shadow,
-            shadow_per_s: shadow as f64 / shadow_s.max(1e-9),
-        })
-    }
-
-    /// The centroid of the first emitting patch (a light position for benchmarks), if any.
-    pub fn first_emitter_centroid(&self) -> Option<DVec3> {
-        (!self.emitters.is_empty())
-            .then(|| self.solved.mesh.patches[self.emitters.patch(0) as usize].centroid)
     }
 }
 

@@ -28,16 +28,17 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use glam::DVec3;
+use rayon::prelude::*;
 
-use crate::form_factor::{self, FormFactorKind, FormFactorMethod, FormFactorParams};
-use crate::pipeline::{self, SolveOptions, Solved};
-use crate::render::{
+use radiosity::form_factor::{self, FormFactorKind, FormFactorMethod, FormFactorParams};
+use radiosity::pipeline::{self, NoProgress, SolveOptions, Solved};
+use radiosity::render::{
     self, Accel, Camera, RayThroughput, RenderMode, RenderOptions, RenderStats, Renderer,
     SpecularSphere,
 };
-use crate::scene::{self, CameraSpec, Scene};
-use crate::trace::{measure_throughput, TraceMesh};
-use solvers::{Problem, SolverKind};
+use radiosity::scene::{self, CameraSpec, Scene};
+use radiosity::solvers::{self, Problem, SolverKind, Storage};
+use radiosity::trace::{sample_queries, Bvh, Query, TraceMesh};
 
 /// Rows sampled for the form-factor error column.
 const SAMPLE_ROWS: usize = 48;
@@ -68,19 +69,18 @@ pub fn run(quick: bool) -> Result<()> {
             max_edge: Some(max_edge),
             ..SolveOptions::default()
         };
-        let (mesh, _) =
-            pipeline::mesh_scene(&scene, &options).context("meshing the Cornell box")?;
-        let trace = TraceMesh::new(&mesh);
+        let meshed = pipeline::mesh_stage(&scene, &options).context("meshing the Cornell box")?;
+        let trace = TraceMesh::new(&meshed.mesh);
         let t = measure_throughput(&trace, if quick { 1 << 20 } else { 1 << 22 }, 7);
         println!(
             "| {max_edge} | {} | {} | {:.4} | {:.2} | {:.2} |",
-            mesh.patches.len(),
+            meshed.len(),
             t.triangles,
             t.build_seconds,
             t.closest_hit_per_s / 1e6,
             t.any_hit_per_s / 1e6
         );
-        meshes.push((max_edge, mesh, trace));
+        meshes.push((max_edge, meshed, trace));
     }
 
     println!("\n## Form factors: speed against error\n");
@@ -95,10 +95,10 @@ pub fn run(quick: bool) -> Result<()> {
          max entry error estimate |"
     );
     println!("|---|---|---:|---:|---:|---:|---:|---:|");
-    for (max_edge, mesh, trace) in &meshes {
-        let n = mesh.patches.len();
+    for (max_edge, meshed, trace) in &meshes {
+        let (mesh, n) = (&meshed.mesh, meshed.len());
         let sample: Vec<usize> = (0..SAMPLE_ROWS).map(|k| (k * 7919 + 13) % n).collect();
-        let emitters = emitting_patches(&scene, mesh);
+        let emitters = radiosity::light::emitting_patches(&meshed.emission);
         let reference = FormFactorParams {
             kind: FormFactorKind::Analytic,
             visibility_samples: 256,
@@ -215,15 +215,17 @@ pub fn run(quick: bool) -> Result<()> {
     );
     println!("| solver | patches | seconds | iterations | residual | converged | working bytes | F bytes |");
     println!("|---|---:|---:|---:|---:|---|---:|---:|");
-    for (_, mesh, trace) in &meshes {
-        let n = mesh.patches.len();
-        let emitters = emitting_patches(&scene, mesh);
+    for (_, meshed, trace) in &meshes {
+        let n = meshed.len();
+        let emitters = radiosity::light::emitting_patches(&meshed.emission);
+        let options = SolveOptions::default();
         let method =
-            form_factor::make_method(&FormFactorParams::default(), mesh, trace, &emitters)?;
-        let (f, _) = form_factor::compute_dense(method.as_ref(), &|_| {});
-        let (reflectance, emission) = pipeline::patch_materials(&scene, mesh);
-        let area: Vec<f64> = mesh.patches.iter().map(|p| p.area).collect();
-        let problem = Problem::new(&f, &reflectance, &emission, &area)?;
+            form_factor::make_method(&options.form_factor, &meshed.mesh, trace, &emitters)?;
+        // Every solver of the table reads the same stored F.
+        let transport =
+            pipeline::transport_stage(method.as_ref(), Storage::Stored, &options, &NoProgress)?;
+        let f = &transport.factors;
+        let problem = Problem::new(f, &meshed.reflectance, &meshed.emission, &meshed.area)?;
         let kinds: Vec<SolverKind> = SolverKind::ALL
             .into_iter()
             .filter(|k| !(*k == SolverKind::Lu && n > 10_000))
@@ -248,6 +250,57 @@ pub fn run(quick: bool) -> Result<()> {
     print_render_rays(&scene, &solved, if quick { 512 } else { 1024 })?;
     print_renders(&scene, &solved, &render_cases(quick))?;
     Ok(())
+}
+
+/// Queries per parallel work item of the ray table's timing.
+const CHUNK: usize = 4096;
+
+/// One row of the ray-query table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Throughput {
+    triangles: usize,
+    /// Wall time of [`Bvh::build`] on the same triangles, in seconds.
+    build_seconds: f64,
+    /// [`Bvh::closest_hit`] per second, `t` in `(0, ∞)`.
+    closest_hit_per_s: f64,
+    /// [`Bvh::any_hit`] per second, `t` in `(0, ∞)`.
+    any_hit_per_s: f64,
+}
+
+/// Times the BVH build, then closest-hit and any-hit queries on `rays` form-factor-like rays
+/// each ([`sample_queries`], generated before timing); an empty mesh gives zero rates.
+fn measure_throughput(trace: &TraceMesh, rays: usize, seed: u64) -> Throughput {
+    let bvh = trace.bvh();
+    let triangles: Vec<[DVec3; 3]> = (0..bvh.len() as u32).map(|p| bvh.triangle(p)).collect();
+    let start = Instant::now();
+    let rebuilt = Bvh::build(triangles);
+    let build_seconds = start.elapsed().as_secs_f64();
+    drop(rebuilt);
+    let mut out = Throughput {
+        triangles: bvh.len(),
+        build_seconds,
+        closest_hit_per_s: 0.0,
+        any_hit_per_s: 0.0,
+    };
+    if trace.patch_count() == 0 || rays == 0 {
+        return out;
+    }
+
+    let queries = sample_queries(trace, rays, seed);
+
+    let time = |f: &(dyn Fn(&Query) -> bool + Sync)| {
+        let start = Instant::now();
+        let count: usize = queries
+            .par_chunks(CHUNK)
+            .map(|c| c.iter().filter(|q| f(q)).count())
+            .sum();
+        (rays as f64 / start.elapsed().as_secs_f64(), count)
+    };
+    // Warm-up: page in the nodes and spin up the pool.
+    time(&|q| bvh.any_hit(&q.ray, 0.0, f64::INFINITY));
+    out.closest_hit_per_s = time(&|q| bvh.closest_hit(&q.ray, 0.0, f64::INFINITY).is_some()).0;
+    out.any_hit_per_s = time(&|q| bvh.any_hit(&q.ray, 0.0, f64::INFINITY)).0;
+    out
 }
 
 /// Sphereflake level of the ray table (7381 spheres).
@@ -459,7 +512,6 @@ fn rows_with_error(
     sample: &[usize],
     n: usize,
 ) -> (Vec<Vec<f64>>, f64) {
-    use rayon::prelude::*;
     let out: Vec<(Vec<f64>, f64)> = sample
         .par_iter()
         .map(|&i| {
@@ -470,11 +522,6 @@ fn rows_with_error(
         .collect();
     let max_err = out.iter().map(|r| r.1).fold(0.0, f64::max);
     (out.into_iter().map(|r| r.0).collect(), max_err)
-}
-
-fn emitting_patches(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<u32> {
-    let (_, emission) = pipeline::patch_materials(scene, mesh);
-    crate::light::emitting_patches(&emission)
 }
 
 #[cfg(test)]
