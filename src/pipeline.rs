@@ -664,16 +664,16 @@ fn add_first_shot(
     irradiance: &mut [Rgb],
     energy: &mut EnergyBalance,
 ) {
-    for i in 0..meshed.len() {
+    for (i, total) in irradiance.iter_mut().enumerate() {
         let (a, rho) = (meshed.area[i], meshed.reflectance[i]);
         for c in 0..3 {
             let h = direct.irradiance[i][c];
-            irradiance[i][c] += h;
+            total[c] += h;
             energy.absorbed[c] += a * (1.0 - rho[c]) * h;
             energy.reflected[c] += a * rho[c] * h;
         }
     }
-    energy.point_lights = Rgb::from(direct.incident);
+    energy.point_lights = direct.incident;
 }
 
 /// `sum_i A_i w_i x_i` per channel, in patch order.

@@ -816,8 +816,8 @@ fn print_summary(
     if let Some(d) = &solved.direct {
         println!(
             "point lights   {} W arriving on patch fronts (of {} W radiated; {} shadow rays)",
-            fmt3(d.incident.into()),
-            fmt3(d.radiated.into()),
+            fmt3(d.incident),
+            fmt3(d.radiated),
             d.shadow_rays
         );
     }
