@@ -482,31 +482,31 @@ pub fn transport_stage<'m>(
     Ok(transport)
 }
 
-/// The first-shot stage's output: the point lights' direct light and the source term of the
-/// solve, `E + rho H_pt`.
+/// The first-shot stage's output: the direct light of the sources that are not emission (the
+/// point lights) and the source term of the solve, `E + rho H_pt`.
 pub struct FirstShot {
-    /// None without point lights.
+    /// None when no source has a first shot.
     pub direct: Option<crate::light::DirectLight>,
     pub source: Vec<Rgb>,
 }
 
-/// Point lights: their direct irradiance, reflected once, joins the emission as the source
-/// term of the solve (the first shot; see [`crate::light`]).
+/// Light sources other than the emitting surfaces: their direct irradiance, reflected once,
+/// joins the emission as the source term of the solve (the first shot; see
+/// [`crate::light::LightSource::first_shot`]).
 pub fn first_shot_stage(
     scene: &Scene,
     meshed: &Meshed,
     trace: &TraceMesh,
     options: &SolveOptions,
 ) -> FirstShot {
-    let direct = (!scene.lights.is_empty()).then(|| {
-        crate::light::direct_irradiance(
-            &meshed.mesh,
-            trace,
-            &scene.lights,
-            options.light_samples,
-            options.form_factor.seed,
-        )
-    });
+    let sources = crate::light::sources(scene, &meshed.mesh, &meshed.emission);
+    let direct = crate::light::first_shot(
+        &sources,
+        &meshed.mesh,
+        trace,
+        options.light_samples,
+        options.form_factor.seed,
+    );
     let source = match &direct {
         None => meshed.emission.clone(),
         Some(d) => (0..meshed.len())

@@ -11,20 +11,29 @@
 //!   surface's patches by those factors, or points sampled by power for next-event estimation.
 //!
 //! Visibility is the caller's: a source asks `visible(target)` for each shadow ray it wants, so
-//! the caller decides what occludes (mesh, render-only spheres) and may cache or count rays.
+//! the caller decides what occludes (mesh, render-only spheres) and may cache or count rays. A
+//! target on a patch (`Target::patch`) is a point of an emitting surface; a target off the mesh
+//! is a point source, whose shadow feeler callers share between the gather and the highlights.
+//!
+//! [`Light`] is the closed set of kinds and [`sources`] the scene's sources in the order their
+//! light adds up; the gather, the highlights and the first shot iterate it. A new kind of
+//! source is one new file here, one [`Light`] variant and its line in [`sources`].
 
 pub mod emitter;
 pub mod point;
 
 use glam::{DVec2, DVec3};
+use meshing::Mesh;
 
 use crate::color::Rgb;
 use crate::sampling::Pcg32;
+use crate::scene::Scene;
+use crate::trace::TraceMesh;
 
 pub use emitter::{emitting_patches, is_emitter, Emitters};
 pub use point::{
-    direct_irradiance, patch_solid_angle, triangle_solid_angle, DirectLight, PointLights,
-    DEFAULT_LIGHT_SAMPLES,
+    direct_irradiance, patch_solid_angle, triangle_solid_angle, Arrival, DirectLight,
+    PointLights, DEFAULT_LIGHT_SAMPLES,
 };
 
 /// A point that receives light, on the front side of its surface.
@@ -111,6 +120,110 @@ pub trait LightSource {
     /// Whether the source radiates nothing.
     fn is_dark(&self) -> bool {
         self.power().iter().all(|&p| p <= 0.0)
+    }
+
+    /// The direct irradiance the source gives every patch of `mesh` in the radiosity pass (its
+    /// first shot), for a source whose light is not already part of the emission `E`; `None`
+    /// for emitting surfaces, whose light the solve carries itself.
+    fn first_shot(
+        &self,
+        _mesh: &Mesh,
+        _trace: &TraceMesh,
+        _samples: u32,
+        _seed: u64,
+    ) -> Option<DirectLight> {
+        None
+    }
+
+    /// The directions light arrives from at `x` as from points (delta sources), for specular
+    /// highlights; none for area sources (their highlights would need a glossy integral, which
+    /// the two-pass model leaves out).
+    fn arrivals(&self, _x: DVec3) -> Vec<Arrival> {
+        Vec::new()
+    }
+}
+
+/// The closed set of light-source kinds; each variant is one file of this module.
+#[derive(Clone, Debug)]
+pub enum Light<'a> {
+    /// The emitting patches of the mesh ([`emitter`]).
+    Emitters(Emitters),
+    /// The scene's isotropic point lights ([`point`]).
+    Points(PointLights<'a>),
+}
+
+/// The sources of a scene meshed into `mesh` with per-patch `emission`, in the order their
+/// light adds up: the emitting surfaces, then the point lights. Kinds the scene does not have
+/// are left out.
+pub fn sources<'a>(scene: &'a Scene, mesh: &Mesh, emission: &[Rgb]) -> Vec<Light<'a>> {
+    let mut out = Vec::new();
+    let emitters = Emitters::new(mesh, emission);
+    if !emitters.is_empty() {
+        out.push(Light::Emitters(emitters));
+    }
+    if !scene.lights.is_empty() {
+        out.push(Light::Points(PointLights::new(&scene.lights)));
+    }
+    out
+}
+
+/// The first shot of every source that has one ([`LightSource::first_shot`]), summed per
+/// patch (standard errors in quadrature); `None` when no source has one.
+pub fn first_shot(
+    sources: &[Light<'_>],
+    mesh: &Mesh,
+    trace: &TraceMesh,
+    samples: u32,
+    seed: u64,
+) -> Option<DirectLight> {
+    sources
+        .iter()
+        .filter_map(|s| s.first_shot(mesh, trace, samples, seed))
+        .reduce(|a, b| a.plus(&b))
+}
+
+impl Light<'_> {
+    fn source(&self) -> &dyn LightSource {
+        match self {
+            Light::Emitters(e) => e,
+            Light::Points(p) => p,
+        }
+    }
+}
+
+/// Every call goes to the variant's source.
+impl LightSource for Light<'_> {
+    fn power(&self) -> Rgb {
+        self.source().power()
+    }
+
+    fn sample(&self, u: DVec2) -> Option<LightSample> {
+        self.source().sample(u)
+    }
+
+    fn add_irradiance(
+        &self,
+        at: &Receiver,
+        samples: u32,
+        visible: &mut dyn FnMut(&Target) -> bool,
+        rng: &mut Pcg32,
+        out: &mut Irradiance,
+    ) {
+        self.source().add_irradiance(at, samples, visible, rng, out)
+    }
+
+    fn first_shot(
+        &self,
+        mesh: &Mesh,
+        trace: &TraceMesh,
+        samples: u32,
+        seed: u64,
+    ) -> Option<DirectLight> {
+        self.source().first_shot(mesh, trace, samples, seed)
+    }
+
+    fn arrivals(&self, x: DVec3) -> Vec<Arrival> {
+        self.source().arrivals(x)
     }
 }
 

@@ -38,6 +38,26 @@ use crate::sampling::{PatchSampler, Pcg32};
 use crate::scene::PointLight;
 use crate::trace::TraceMesh;
 
+impl DirectLight {
+    /// The first shots of two sources together: irradiances and powers add, standard errors
+    /// add in quadrature.
+    pub fn plus(&self, other: &DirectLight) -> DirectLight {
+        let zip = |a: &[Rgb], b: &[Rgb], f: &dyn Fn(f64, f64) -> f64| -> Vec<Rgb> {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| Rgb::from_fn(|c| f(x[c], y[c])))
+                .collect()
+        };
+        DirectLight {
+            irradiance: zip(&self.irradiance, &other.irradiance, &|x, y| x + y),
+            std_error: zip(&self.std_error, &other.std_error, &|x, y| x.hypot(y)),
+            incident: self.incident + other.incident,
+            radiated: self.radiated + other.radiated,
+            shadow_rays: self.shadow_rays + other.shadow_rays,
+        }
+    }
+}
+
 /// Default shadow rays per patch and light.
 pub const DEFAULT_LIGHT_SAMPLES: u32 = 16;
 
@@ -183,6 +203,22 @@ impl LightSource for PointLights<'_> {
             radiant: l.intensity,
             pdf: weight(l) / total,
         })
+    }
+
+    /// Each light's [`direct_irradiance`] on every patch.
+    fn first_shot(
+        &self,
+        mesh: &Mesh,
+        trace: &TraceMesh,
+        samples: u32,
+        seed: u64,
+    ) -> Option<DirectLight> {
+        Some(direct_irradiance(mesh, trace, self.lights, samples, seed))
+    }
+
+    /// Every light, seen from `x` (see [`PointLights::arrivals`]).
+    fn arrivals(&self, x: DVec3) -> Vec<Arrival> {
+        PointLights::arrivals(self, x).collect()
     }
 
     /// `sum_l I_l cos(theta_l) / r_l^2 V_l`, one shadow ray per light in front of both normals
