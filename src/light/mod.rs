@@ -32,8 +32,8 @@ use crate::trace::TraceMesh;
 
 pub use emitter::{emitting_patches, is_emitter, Emitters};
 pub use point::{
-    direct_irradiance, patch_solid_angle, triangle_solid_angle, Arrival, DirectLight,
-    PointLights, DEFAULT_LIGHT_SAMPLES,
+    direct_irradiance, patch_solid_angle, triangle_solid_angle, Arrival, DirectLight, PointLights,
+    DEFAULT_LIGHT_SAMPLES,
 };
 
 /// A point that receives light, on the front side of its surface.
@@ -384,5 +384,76 @@ mod tests {
         assert!(Emitters::new(&mesh, &vec![Rgb::splat(0.0); n])
             .sample(DVec2::ZERO)
             .is_none());
+    }
+
+    #[test]
+    fn the_scene_sources_come_in_order_and_their_first_shots_sum() {
+        let mut scene = crate::scene::cornell_box();
+        let mesh = mesh_surfaces(
+            &scene
+                .surfaces
+                .iter()
+                .map(|s| SurfaceFaces {
+                    faces: s.faces.clone(),
+                })
+                .collect::<Vec<_>>(),
+            &MeshOptions {
+                max_edge: 150.0,
+                ..MeshOptions::default()
+            },
+        )
+        .expect("mesh");
+        let trace = TraceMesh::new(&mesh);
+        let emission: Vec<Rgb> = mesh
+            .patches
+            .iter()
+            .map(|p| scene.material_of(p.surface.0 as usize).emission)
+            .collect();
+        // The Cornell box has an emitting lamp and no point light: no first shot.
+        let only_lamp = sources(&scene, &mesh, &emission);
+        assert!(matches!(only_lamp.as_slice(), [Light::Emitters(_)]));
+        assert_eq!(first_shot(&only_lamp, &mesh, &trace, 4, 1), None);
+        let lamp_power: Rgb = emission
+            .iter()
+            .zip(&mesh.patches)
+            .map(|(e, p)| *e * p.area)
+            .sum();
+        let rel = |a: Rgb, b: Rgb| {
+            (0..3)
+                .map(|c| ((a[c] - b[c]) / b[c]).abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(rel(only_lamp[0].power(), lamp_power) < 1e-12);
+
+        scene.lights.push(PointLight {
+            position: DVec3::new(278.0, 400.0, 279.0),
+            intensity: Rgb::new(1e3, 2e3, 0.0),
+        });
+        let both = sources(&scene, &mesh, &emission);
+        assert!(matches!(
+            both.as_slice(),
+            [Light::Emitters(_), Light::Points(_)]
+        ));
+        assert_eq!(both[1].power(), Rgb::new(4e3 * PI, 8e3 * PI, 0.0));
+        let shot = first_shot(&both, &mesh, &trace, 4, 1).expect("point lights shoot first");
+        assert_eq!(
+            Some(shot.clone()),
+            crate::light::direct_irradiance(&mesh, &trace, &scene.lights, 4, 1).into()
+        );
+        // Two first shots add: irradiance and power double, standard errors grow by sqrt 2.
+        let twice = shot.plus(&shot);
+        for i in 0..mesh.patches.len() {
+            for c in 0..3 {
+                assert_eq!(twice.irradiance[i][c], 2.0 * shot.irradiance[i][c]);
+                let se = std::f64::consts::SQRT_2 * shot.std_error[i][c];
+                assert!((twice.std_error[i][c] - se).abs() <= 1e-15 * se.max(1e-300));
+            }
+        }
+        assert_eq!(twice.incident, shot.incident * 2.0);
+        assert_eq!(twice.shadow_rays, 2 * shot.shadow_rays);
+        // Highlights see the point light, not the lamp.
+        let x = DVec3::new(100.0, 0.0, 100.0);
+        assert!(both[0].arrivals(x).is_empty());
+        assert_eq!(both[1].arrivals(x).len(), 1);
     }
 }
