@@ -1,7 +1,7 @@
 //! Surface-to-surface view factors, for users who need the factors themselves.
 //!
 //! `F_AB = sum_{i in A} A_i sum_{j in B} F_ij / A_A`: the patch factors of any
-//! [`FormFactorMethod`] aggregated over the patches of each surface. Reported with their own
+//! [`FormFactorMethod`](crate::form_factor::FormFactorMethod) aggregated over the patches of each surface. Reported with their own
 //! evidence: closure (row sums; 1 in a closed scene) and the largest relative reciprocity error
 //! `|A_A F_AB - A_B F_BA| / max(A_A F_AB, A_B F_BA)`.
 
