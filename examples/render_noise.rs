@@ -27,14 +27,13 @@ fn main() {
             .expect("renders")
     };
     let (a, b) = (render(11), render(12));
-    let lum = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
     let n = a.image.pixels().len() as f64;
     let diff2: f64 = a
         .image
         .pixels()
         .iter()
         .zip(b.image.pixels())
-        .map(|(x, y)| (lum(x) - lum(y)).powi(2))
+        .map(|(x, y)| (x.luminance() - y.luminance()).powi(2))
         .sum();
     let actual = (diff2 / n / 2.0).sqrt();
     let mean = 0.5 * (a.stats.mean_luminance + b.stats.mean_luminance);

@@ -4,6 +4,7 @@
 use std::sync::OnceLock;
 
 use glam::DVec3;
+use radiosity::color::Rgb;
 use radiosity::form_factor::closed_form::{element_to_parallel_rectangle, Rect};
 use radiosity::pipeline::{NoProgress, SolveOptions, Solved};
 use radiosity::render::{
@@ -426,7 +427,7 @@ fn cli_render_writes_images_and_rejects_bad_options() {
     let (w, exr_pixels) = &exr.layer_data.channel_data.pixels;
     assert_eq!((*w, exr_pixels.len()), (24, 24 * 16));
     for (k, p) in exr_pixels.iter().enumerate() {
-        let want = pfm.pixels()[k].map(|v| v as f32);
+        let want = pfm.pixels()[k].0.map(|v| v as f32);
         assert_eq!(*p, want, "pixel {k}");
     }
 
@@ -495,7 +496,7 @@ fn ball(center: [f64; 3], radius: f64, mirror: f64, transmission: f64) -> Specul
     )
 }
 
-fn close(a: [f64; 3], b: [f64; 3], rel: f64) -> bool {
+fn close(a: Rgb, b: Rgb, rel: f64) -> bool {
     (0..3).all(|c| (a[c] - b[c]).abs() <= rel * b[c].abs().max(1e-12))
 }
 
@@ -589,7 +590,7 @@ fn total_internal_reflection_traps_grazing_rays() {
     let with = cornell_with(vec![ball(c.to_array(), radius, 0.0, 1.0)]);
     let grazing = Ray::new(c + 0.9 * radius * DVec3::Y, DVec3::X);
     let trapped = with.radiance(&grazing, &mut Pcg32::new(1, 0)).radiance;
-    assert_eq!(trapped, [0.0; 3], "trapped by total internal reflection");
+    assert_eq!(trapped, Rgb::BLACK, "trapped by total internal reflection");
     let plain = cornell_with(Vec::new());
     let unblocked = plain.radiance(&grazing, &mut Pcg32::new(1, 0)).radiance;
     assert!(

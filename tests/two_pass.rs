@@ -6,6 +6,7 @@
 use std::f64::consts::PI;
 
 use glam::DVec3;
+use radiosity::color::Rgb;
 use radiosity::form_factor::FormFactorKind;
 use radiosity::pipeline::{SolveOptions, Solved};
 use radiosity::render::{Highlight, RenderMode, RenderOptions, Renderer};
@@ -259,7 +260,7 @@ fn gather_and_highlights_of_a_point_light_match_the_closed_form() {
             "{model:?}: {} vs {want}",
             got.radiance[0]
         );
-        assert_eq!(got.variance, [0.0; 3], "no noise on a lone plane");
+        assert_eq!(got.variance, Rgb::ZERO, "no noise on a lone plane");
         // Gouraud shows the solution plus the highlight; the solution's interpolated value
         // carries the discretisation error of the point light's sharp peak over 0.5 patches
         // (11% here), far below the highlight (3.6 times the diffuse value).
@@ -357,7 +358,7 @@ fn mirror_material_reflects_by_the_mirror_law() {
             &Ray::new(eye, (DVec3::new(0.0, 0.0, 0.2) - eye).normalize()),
             &mut Pcg32::new(1, 0),
         );
-        assert_eq!(miss.radiance, [0.0; 3], "{mode:?}");
+        assert_eq!(miss.radiance, Rgb::BLACK, "{mode:?}");
     }
     let bad = text.replace(
         r#""reflectance": [0, 0, 0], "mirror": 0.8"#,

@@ -1,7 +1,7 @@
-//! Tone mapping: radiosity (W/m^2) to display colour, shared by PLY colours, glTF `COLOR_0` and
-//! PNG images so that all three agree.
+//! Tone mapping: radiosity (W/m^2; PLY colours, glTF `COLOR_0`) or radiance (W/(m^2 sr); PNG
+//! images) to display colour, one curve for all three so that they agree.
 //!
-//! Display-linear `d = clamp(k * B, 0, 1)` per channel with exposure `k`; 8-bit colour is
+//! Display-linear `d = clamp(k * B, 0, 1)` per channel with exposure `k` (per the input's unit); 8-bit colour is
 //! `round(255 * srgb(d))` with the sRGB transfer function of IEC 61966-2-1 (1999):
 //! `srgb(d) = 12.92 d` for `d <= 0.0031308`, else `1.055 d^(1/2.4) - 0.055`.
 //! [`auto_exposure`] picks `k` so that the area-weighted 95th percentile of luminance
@@ -14,25 +14,23 @@
 //!
 //! Error: [`srgb_encode`] is exact to f64 rounding; [`to_srgb8`] quantises to within 0.5/255.
 
+use crate::color::Rgb;
+
 /// The weighted luminance quantile that [`auto_exposure`] pins to [`TARGET`].
 pub const PERCENTILE: f64 = 0.95;
 /// The display-linear value the quantile maps to.
 pub const TARGET: f64 = 0.9;
 
-/// Rec. 709 luminance of a linear RGB triple.
-fn luminance(rgb: &[f64; 3]) -> f64 {
-    0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]
-}
-
-/// The exposure `k` that maps the `weights`-weighted 95th percentile of the luminance of
-/// `values` to display-linear 0.9.
+/// The exposure `k` that maps the `weights`-weighted 95th percentile of the luminance
+/// ([`Rgb::luminance`]) of `values` (radiosity W/m^2 or radiance W/(m^2 sr); `k` is per that
+/// unit) to display-linear 0.9.
 ///
 /// Weights are typically patch or vertex areas; non-finite or negative weights count as 0, and
 /// if no weight is positive every value counts equally. Non-finite or negative luminances are
 /// ignored. When the percentile is 0 (mostly black scene) the largest luminance is used
 /// instead; when everything is black (or `values` is empty) the exposure is 1. `weights` shorter
 /// than `values` leaves the extra values with weight 0.
-pub fn auto_exposure<T: Copy + Into<[f64; 3]>>(values: &[T], weights: &[f64]) -> f64 {
+pub fn auto_exposure(values: &[Rgb], weights: &[f64]) -> f64 {
     let clean_weight = |w: Option<&f64>| match w {
         Some(&w) if w.is_finite() && w > 0.0 => w,
         _ => 0.0,
@@ -45,7 +43,7 @@ pub fn auto_exposure<T: Copy + Into<[f64; 3]>>(values: &[T], weights: &[f64]) ->
         .iter()
         .enumerate()
         .filter_map(|(i, v)| {
-            let l = luminance(&(*v).into());
+            let l = v.luminance();
             let w = if uniform {
                 1.0
             } else {
@@ -112,9 +110,8 @@ pub fn srgb_decode(encoded: f64) -> f64 {
 }
 
 /// Display-linear colour `clamp(exposure * rgb, 0, 1)` as f32 (NaN maps to 0): glTF `COLOR_0`.
-pub fn display_linear(rgb: impl Into<[f64; 3]>, exposure: f64) -> [f32; 3] {
-    let rgb: [f64; 3] = rgb.into();
-    rgb.map(|c| {
+pub fn display_linear(rgb: Rgb, exposure: f64) -> [f32; 3] {
+    rgb.0.map(|c| {
         let d = exposure * c;
         if d.is_nan() {
             0.0
@@ -126,8 +123,7 @@ pub fn display_linear(rgb: impl Into<[f64; 3]>, exposure: f64) -> [f32; 3] {
 
 /// 8-bit sRGB colour of `exposure * rgb`: `round(255 * srgb_encode(d))` where `d` is
 /// [`display_linear`] (so PLY colours are exactly the 8-bit encoding of glTF `COLOR_0`).
-pub fn to_srgb8(rgb: impl Into<[f64; 3]>, exposure: f64) -> [u8; 3] {
-    let rgb: [f64; 3] = rgb.into();
+pub fn to_srgb8(rgb: Rgb, exposure: f64) -> [u8; 3] {
     display_linear(rgb, exposure).map(|d| (255.0 * srgb_encode(f64::from(d))).round() as u8)
 }
 
@@ -160,15 +156,18 @@ mod tests {
 
     #[test]
     fn to_srgb8_quantises_the_display_linear_value() {
-        assert_eq!(to_srgb8([0.0, 1.0, 1e9], 1.0), [0, 255, 255]);
-        assert_eq!(to_srgb8([0.09, 0.0, -1.0], 2.0), [118, 0, 0]);
-        assert_eq!(display_linear([0.25, f64::NAN, 3.0], 2.0), [0.5, 0.0, 1.0]);
+        assert_eq!(to_srgb8(Rgb::new(0.0, 1.0, 1e9), 1.0), [0, 255, 255]);
+        assert_eq!(to_srgb8(Rgb::new(0.09, 0.0, -1.0), 2.0), [118, 0, 0]);
+        assert_eq!(
+            display_linear(Rgb::new(0.25, f64::NAN, 3.0), 2.0),
+            [0.5, 0.0, 1.0]
+        );
     }
 
     #[test]
     fn auto_exposure_pins_the_weighted_percentile() {
         // 100 grey values 1..=100 with equal weight: the 95th percentile is 95.
-        let values: Vec<[f64; 3]> = (1..=100).map(|i| [f64::from(i); 3]).collect();
+        let values: Vec<Rgb> = (1..=100).map(|i| Rgb::splat(f64::from(i))).collect();
         let k = auto_exposure(&values, &[1.0; 100]);
         assert!((k - 0.9 / 95.0).abs() < 1e-15, "k = {k}");
         // Weight concentrated on the dim half moves the percentile down: 95% of the total
@@ -181,12 +180,12 @@ mod tests {
         // All-zero weights fall back to uniform weights.
         assert!((auto_exposure(&values, &[0.0; 100]) - 0.9 / 95.0).abs() < 1e-15);
         // Mostly black with one light: the light's luminance is used.
-        let mut sparse = vec![[0.0; 3]; 99];
-        sparse.push([10.0, 10.0, 10.0]);
+        let mut sparse = vec![Rgb::BLACK; 99];
+        sparse.push(Rgb::new(10.0, 10.0, 10.0));
         assert!((auto_exposure(&sparse, &[1.0; 100]) - 0.09).abs() < 1e-12);
         // All black, or nothing: exposure 1, never inf or NaN.
-        assert_eq!(auto_exposure(&[[0.0; 3]; 4], &[1.0; 4]), 1.0);
-        assert_eq!(auto_exposure::<[f64; 3]>(&[], &[]), 1.0);
-        assert_eq!(auto_exposure(&[[f64::NAN; 3]], &[1.0]), 1.0);
+        assert_eq!(auto_exposure(&[Rgb::BLACK; 4], &[1.0; 4]), 1.0);
+        assert_eq!(auto_exposure(&[], &[]), 1.0);
+        assert_eq!(auto_exposure(&[Rgb::splat(f64::NAN)], &[1.0]), 1.0);
     }
 }

@@ -13,6 +13,7 @@
 //! | [`HIGH_PERCENTILE`] | luminance quantile at the ramp's red end | 0.99 |
 
 use super::Image;
+use crate::color::Rgb;
 
 /// Quantile of positive luminance mapped to the bottom of the ramp.
 pub const LOW_PERCENTILE: f64 = 0.01;
@@ -22,12 +23,13 @@ pub const HIGH_PERCENTILE: f64 = 0.99;
 /// Rows the legend adds below the image.
 pub const LEGEND_ROWS: u32 = 24;
 
-const STOPS: [[f64; 3]; 5] = [
-    [0.0, 0.0, 1.0],
-    [0.0, 1.0, 1.0],
-    [0.0, 1.0, 0.0],
-    [1.0, 1.0, 0.0],
-    [1.0, 0.0, 0.0],
+/// The ramp's display colours, blue to red (display-linear, not radiometric).
+const STOPS: [Rgb; 5] = [
+    Rgb::new(0.0, 0.0, 1.0),
+    Rgb::new(0.0, 1.0, 1.0),
+    Rgb::new(0.0, 1.0, 0.0),
+    Rgb::new(1.0, 1.0, 0.0),
+    Rgb::new(1.0, 0.0, 0.0),
 ];
 
 /// A false-colour picture: 8-bit RGB rows (image, then legend) and the scale used.
@@ -43,19 +45,14 @@ pub struct FalseColor {
     pub hi: f64,
 }
 
-fn luminance(p: &[f64; 3]) -> f64 {
-    0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
-}
-
 /// The ramp colour at `s` in [0, 1].
 pub fn ramp(s: f64) -> [u8; 3] {
     let s = if s.is_nan() { 0.0 } else { s.clamp(0.0, 1.0) };
     let x = s * (STOPS.len() - 1) as f64;
     let k = (x.floor() as usize).min(STOPS.len() - 2);
     let f = x - k as f64;
-    std::array::from_fn(|c| {
-        (255.0 * (STOPS[k][c] + f * (STOPS[k + 1][c] - STOPS[k][c]))).round() as u8
-    })
+    let d = STOPS[k] + (STOPS[k + 1] - STOPS[k]) * f;
+    (d * 255.0).0.map(|v| v.round() as u8)
 }
 
 /// The false-colour picture of `image`'s luminance, with its legend.
@@ -63,7 +60,7 @@ pub fn false_color(image: &Image) -> FalseColor {
     let mut lum: Vec<f64> = image
         .pixels()
         .iter()
-        .map(luminance)
+        .map(|p| p.luminance())
         .filter(|y| y.is_finite() && *y > 0.0)
         .collect();
     lum.sort_unstable_by(f64::total_cmp);
@@ -86,7 +83,7 @@ pub fn false_color(image: &Image) -> FalseColor {
     let height = h + LEGEND_ROWS;
     let mut rgb = vec![0u8; w as usize * height as usize * 3];
     for (k, p) in image.pixels().iter().enumerate() {
-        let y = luminance(p);
+        let y = p.luminance();
         if y.is_finite() && y > 0.0 {
             rgb[3 * k..3 * k + 3].copy_from_slice(&ramp(s_of(y)));
         }
@@ -194,7 +191,7 @@ mod tests {
         assert_eq!(ramp(1.0), [255, 0, 0]);
         assert_eq!(ramp(f64::NAN), [0, 0, 255]);
         // Luminances 1..=100 (grey): lo and hi are the 1st and 99th percentiles.
-        let px: Vec<[f64; 3]> = (1..=100).map(|i| [f64::from(i); 3]).collect();
+        let px: Vec<Rgb> = (1..=100).map(|i| Rgb::splat(f64::from(i))).collect();
         let img = Image::from_pixels(10, 10, px).unwrap();
         let fc = false_color(&img);
         assert_eq!((fc.width, fc.height), (10, 10 + LEGEND_ROWS));

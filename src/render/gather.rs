@@ -52,6 +52,7 @@ use glam::{DVec2, DVec3};
 
 use super::gouraud::SurfacePoint;
 use super::{RenderOptions, Sample};
+use crate::color::Rgb;
 use crate::light::{Emitters, Irradiance, LightSource, PointLights, Receiver};
 use crate::pipeline::Solved;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, Pcg32};
@@ -79,7 +80,7 @@ pub(crate) fn gather(
     let i = sp.patch as usize;
     let rho = solved.reflectance[i];
     let e_i = solved.emission[i];
-    out.radiance = e_i.map(|e| e / PI).into();
+    out.radiance = e_i / PI;
     if rho.iter().all(|&r| r <= 0.0) {
         return out;
     }
@@ -111,7 +112,8 @@ pub(crate) fn gather(
 
     let (t, b) = orthonormal_basis(n);
     let (rows, cols) = strata(gather_rays);
-    let mut values = vec![[0.0; 3]; gather_rays as usize];
+    // Per ray, the radiosity it gathers less emission, W/m^2 (an irradiance estimate).
+    let mut values = vec![Rgb::ZERO; gather_rays as usize];
     for (k, value) in values.iter_mut().enumerate() {
         let (row, col) = (k as u32 / cols, k as u32 % cols);
         let u = DVec2::new(
@@ -131,14 +133,12 @@ pub(crate) fn gather(
         }
         let b_y = y.interpolate(&solved.vertex_radiosity);
         let e_y = solved.emission[y.patch as usize];
-        *value = std::array::from_fn(|c| (b_y[c] - e_y[c]).max(0.0));
+        *value = (b_y - e_y).map(|v| v.max(0.0));
     }
     let (mean, var_mean) = stratified_mean(&values, cols);
-    for c in 0..3 {
-        let k = rho[c] / PI;
-        out.radiance[c] += k * (h_direct[c] + mean[c]);
-        out.variance[c] = k * k * (var_direct[c] + var_mean[c]);
-    }
+    let k = rho / PI;
+    out.radiance += k * (h_direct + mean);
+    out.variance = k * k * (var_direct + var_mean);
     out
 }
 
@@ -158,15 +158,13 @@ fn strata(n: u32) -> (u32, u32) {
 /// grouped in pairs (a triple closes an odd row), and `Var(mean) = (1/N^2) sum_groups
 /// g/(g-1) sum_{h in group} (v_h - vbar_group)^2`. Conservative: the spread between
 /// neighbouring strata's means adds to it. 0 for a single value.
-fn stratified_mean(values: &[[f64; 3]], cols: u32) -> ([f64; 3], [f64; 3]) {
+fn stratified_mean(values: &[Rgb], cols: u32) -> (Rgb, Rgb) {
     let n = values.len();
-    let mut mean = [0.0; 3];
-    for v in values {
-        for c in 0..3 {
-            mean[c] += v[c] / n as f64;
-        }
+    let mut mean = Rgb::ZERO;
+    for &v in values {
+        mean += v / n as f64;
     }
-    let mut var = [0.0; 3];
+    let mut var = Rgb::ZERO;
     if n < 2 {
         return (mean, var);
     }
@@ -183,14 +181,12 @@ fn stratified_mean(values: &[[f64; 3]], cols: u32) -> ([f64; 3], [f64; 3]) {
             if g < 2 {
                 continue;
             }
-            for c in 0..3 {
-                let m = group.iter().map(|v| v[c]).sum::<f64>() / g as f64;
-                let ss: f64 = group.iter().map(|v| (v[c] - m).powi(2)).sum();
-                var[c] += ss * g as f64 / (g as f64 - 1.0);
-            }
+            let m = group.iter().copied().sum::<Rgb>() / g as f64;
+            let ss: Rgb = group.iter().map(|&v| (v - m).map(|d| d.powi(2))).sum();
+            var += ss * g as f64 / (g as f64 - 1.0);
         }
     }
-    (mean, var.map(|v| v / (n * n) as f64))
+    (mean, var / (n * n) as f64)
 }
 
 #[cfg(test)]
@@ -204,7 +200,7 @@ mod tests {
         assert_eq!(strata(13), (1, 13));
         assert_eq!(strata(1), (1, 1));
         // Pairs (1, 3) and (5, 7): each contributes (a - b)^2 = 4, so Var(mean) = 8 / 16.
-        let v = |x: &[f64]| x.iter().map(|&a| [a, 2.0 * a, 0.0]).collect::<Vec<_>>();
+        let v = |x: &[f64]| x.iter().map(|&a| Rgb::new(a, 2.0 * a, 0.0)).collect::<Vec<_>>();
         let (mean, var) = stratified_mean(&v(&[1.0, 3.0, 5.0, 7.0]), 4);
         assert_eq!((mean[0], var[0], var[1], var[2]), (4.0, 0.5, 2.0, 0.0));
         // An odd row closes with a triple: (1, 2, 6) has mean 3 and sum of squares 14, times
@@ -212,7 +208,10 @@ mod tests {
         let (mean, var) = stratified_mean(&v(&[1.0, 2.0, 6.0]), 3);
         assert!((mean[0] - 3.0).abs() < 1e-15 && (var[0] - 21.0 / 9.0).abs() < 1e-14);
         // Constant values: no variance; one value: none stated.
-        assert_eq!(stratified_mean(&v(&[2.0; 6]), 3).1, [0.0; 3]);
-        assert_eq!(stratified_mean(&v(&[5.0]), 1), ([5.0, 10.0, 0.0], [0.0; 3]));
+        assert_eq!(stratified_mean(&v(&[2.0; 6]), 3).1, Rgb::ZERO);
+        assert_eq!(
+            stratified_mean(&v(&[5.0]), 1),
+            (Rgb::new(5.0, 10.0, 0.0), Rgb::ZERO)
+        );
     }
 }

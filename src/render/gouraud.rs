@@ -11,6 +11,7 @@ use std::f64::consts::PI;
 
 use glam::DVec3;
 
+use crate::color::Rgb;
 use crate::pipeline::Solved;
 use crate::trace::{Hit, Tracer};
 
@@ -50,32 +51,42 @@ impl SurfacePoint {
         }
     }
 
-    /// The barycentric interpolation of per-vertex `values` at this point.
-    pub fn interpolate<T: Copy + Into<[f64; 3]>>(&self, values: &[T]) -> [f64; 3] {
+    /// The barycentric interpolation `sum_k w_k v_k` of per-vertex `values` (any per-vertex
+    /// colour quantity, e.g. radiosity W/m^2) at this point.
+    pub fn interpolate(&self, values: &[Rgb]) -> Rgb {
+        self.corners
+            .iter()
+            .zip(&self.weights)
+            .map(|(&c, &w)| values[c as usize] * w)
+            .sum()
+    }
+
+    /// The barycentric interpolation of per-vertex `normals` at this point (not normalised).
+    pub fn interpolate_normal(&self, normals: &[[f64; 3]]) -> DVec3 {
         let mut out = [0.0; 3];
         for (&c, &w) in self.corners.iter().zip(&self.weights) {
-            let x: [f64; 3] = values[c as usize].into();
+            let n = normals[c as usize];
             for k in 0..3 {
-                out[k] += w * x[k];
+                out[k] += w * n[k];
             }
         }
-        out
+        DVec3::from_array(out)
     }
 }
 
-/// Flat-shaded radiance `B_i / pi` (0 on back sides).
-pub fn flat_radiance(solved: &Solved, sp: &SurfacePoint) -> [f64; 3] {
+/// Flat-shaded radiance `B_i / pi`, W/(m^2 sr) (0 on back sides).
+pub fn flat_radiance(solved: &Solved, sp: &SurfacePoint) -> Rgb {
     if !sp.front {
-        return [0.0; 3];
+        return Rgb::BLACK;
     }
-    solved.radiosity[sp.patch as usize].map(|b| b / PI).into()
+    solved.radiosity[sp.patch as usize] / PI
 }
 
-/// Gouraud-shaded radiance: interpolated per-vertex radiosity over pi, clamped at 0 (0 on back
-/// sides).
-pub fn gouraud_radiance(solved: &Solved, sp: &SurfacePoint) -> [f64; 3] {
+/// Gouraud-shaded radiance, W/(m^2 sr): interpolated per-vertex radiosity over pi, clamped at
+/// 0 (0 on back sides).
+pub fn gouraud_radiance(solved: &Solved, sp: &SurfacePoint) -> Rgb {
     if !sp.front {
-        return [0.0; 3];
+        return Rgb::BLACK;
     }
     sp.interpolate(&solved.vertex_radiosity)
         .map(|b| b.max(0.0) / PI)

@@ -15,6 +15,7 @@
 
 use std::path::Path;
 
+use crate::color::Rgb;
 use crate::export::{tone, write_atomic};
 
 /// A `width x height` image of linear RGB radiance, rows top to bottom.
@@ -22,7 +23,8 @@ use crate::export::{tone, write_atomic};
 pub struct Image {
     width: u32,
     height: u32,
-    pixels: Vec<[f64; 3]>,
+    /// Radiance per pixel, W/(m^2 sr) (or its standard error, same unit).
+    pixels: Vec<Rgb>,
 }
 
 /// Why bytes are not a PFM image this module can read.
@@ -47,13 +49,13 @@ impl Image {
         Image {
             width,
             height,
-            pixels: vec![[0.0; 3]; width as usize * height as usize],
+            pixels: vec![Rgb::BLACK; width as usize * height as usize],
         }
     }
 
     /// An image from `width * height` pixels in row-major order, top row first; None when the
     /// count does not match.
-    pub fn from_pixels(width: u32, height: u32, pixels: Vec<[f64; 3]>) -> Option<Image> {
+    pub fn from_pixels(width: u32, height: u32, pixels: Vec<Rgb>) -> Option<Image> {
         (pixels.len() == width as usize * height as usize).then_some(Image {
             width,
             height,
@@ -70,7 +72,7 @@ impl Image {
     }
 
     /// Pixels in row-major order, top row first.
-    pub fn pixels(&self) -> &[[f64; 3]] {
+    pub fn pixels(&self) -> &[Rgb] {
         &self.pixels
     }
 
@@ -78,7 +80,7 @@ impl Image {
     ///
     /// # Panics
     /// If `(x, y)` is outside the image.
-    pub fn get(&self, x: u32, y: u32) -> [f64; 3] {
+    pub fn get(&self, x: u32, y: u32) -> Rgb {
         assert!(
             x < self.width && y < self.height,
             "pixel ({x}, {y}) outside the image"
@@ -88,19 +90,16 @@ impl Image {
 
     /// The mean over the pixels of the square of side `2 r + 1` around `(x, y)`, clipped to
     /// the image.
-    pub fn mean_around(&self, x: u32, y: u32, r: u32) -> [f64; 3] {
-        let mut sum = [0.0; 3];
+    pub fn mean_around(&self, x: u32, y: u32, r: u32) -> Rgb {
+        let mut sum = Rgb::ZERO;
         let mut n = 0.0f64;
         for j in y.saturating_sub(r)..(y + r + 1).min(self.height) {
             for i in x.saturating_sub(r)..(x + r + 1).min(self.width) {
-                let p = self.get(i, j);
-                for c in 0..3 {
-                    sum[c] += p[c];
-                }
+                sum += self.get(i, j);
                 n += 1.0;
             }
         }
-        sum.map(|s| s / n.max(1.0))
+        sum / n.max(1.0)
     }
 
     /// The exposure that maps the 95th percentile of pixel luminance to display 0.9.
@@ -220,7 +219,7 @@ impl Image {
                 height,
             });
         }
-        let mut pixels = vec![[0.0; 3]; width as usize * height as usize];
+        let mut pixels = vec![Rgb::BLACK; width as usize * height as usize];
         for (k, chunk) in data.chunks_exact(12).enumerate() {
             let (row_from_bottom, x) = (k / width as usize, k % width as usize);
             let y = height as usize - 1 - row_from_bottom;
@@ -281,13 +280,13 @@ mod tests {
     #[test]
     fn exr_round_trips_the_f32_values() {
         use exr::prelude::{read_first_rgba_layer_from_file, Vec2};
-        let pixels: Vec<[f64; 3]> = (0..12)
+        let pixels: Vec<Rgb> = (0..12)
             .map(|i| {
-                [
+                Rgb::new(
                     f64::from(i) * 1.1,
                     1e-7 * f64::from(i),
                     1e5 / f64::from(i + 1),
-                ]
+                )
             })
             .collect();
         let img = Image::from_pixels(4, 3, pixels.clone()).expect("12 pixels");
@@ -304,14 +303,14 @@ mod tests {
         .expect("reads back");
         let got = &read.layer_data.channel_data.pixels;
         for (k, (a, b)) in pixels.iter().zip(got).enumerate() {
-            assert_eq!(a.map(|v| v as f32), *b, "pixel {k}");
+            assert_eq!(a.0.map(|v| v as f32), *b, "pixel {k}");
         }
     }
 
     #[test]
     fn pfm_round_trips_with_bottom_row_first() {
-        let pixels: Vec<[f64; 3]> = (0..6)
-            .map(|i| [f64::from(i), 0.5 * f64::from(i), 1e-3])
+        let pixels: Vec<Rgb> = (0..6)
+            .map(|i| Rgb::new(f64::from(i), 0.5 * f64::from(i), 1e-3))
             .collect();
         let img = Image::from_pixels(3, 2, pixels).expect("6 pixels");
         let bytes = img.pfm_bytes();
@@ -337,8 +336,8 @@ mod tests {
 
     #[test]
     fn mean_around_clips_to_the_image() {
-        let img = Image::from_pixels(2, 1, vec![[1.0; 3], [3.0; 3]]).unwrap();
-        assert_eq!(img.mean_around(0, 0, 5), [2.0; 3]);
-        assert_eq!(img.mean_around(1, 0, 0), [3.0; 3]);
+        let img = Image::from_pixels(2, 1, vec![Rgb::splat(1.0), Rgb::splat(3.0)]).unwrap();
+        assert_eq!(img.mean_around(0, 0, 5), Rgb::splat(2.0));
+        assert_eq!(img.mean_around(1, 0, 0), Rgb::splat(3.0));
     }
 }

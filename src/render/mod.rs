@@ -63,6 +63,7 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::color::Rgb;
 use crate::light::Emitters;
 use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
@@ -184,8 +185,10 @@ pub enum RenderError {
 /// One sample's radiance, its estimated variance, and the secondary rays it cast.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sample {
-    pub radiance: [f64; 3],
-    pub variance: [f64; 3],
+    /// Radiance `L` toward the ray's origin, W/(m^2 sr).
+    pub radiance: Rgb,
+    /// Estimated variance of `radiance`, (W/(m^2 sr))^2.
+    pub variance: Rgb,
     pub shadow_rays: u64,
     pub gather_rays: u64,
 }
@@ -419,14 +422,15 @@ impl<'a> Renderer<'a> {
         self.trace_tree(ray, rng, None, 0, 1.0)
     }
 
-    /// One pixel: the mean of `spp` samples, its standard error, and the rays cast.
-    fn pixel(&self, camera: &Camera, x: u32, y: u32) -> ([f64; 3], [f64; 3], [u64; 3]) {
+    /// One pixel: the mean radiance of `spp` samples and its standard error (both W/(m^2 sr)),
+    /// and the rays cast (primary, shadow, gather).
+    fn pixel(&self, camera: &Camera, x: u32, y: u32) -> (Rgb, Rgb, [u64; 3]) {
         let spp = self.options.spp;
         let index = u64::from(y) * u64::from(camera.width) + u64::from(x);
         let mut rng = Pcg32::new(self.options.seed, index);
         let m = (f64::from(spp).sqrt().ceil() as u32).max(1);
-        let mut sum = [0.0; 3];
-        let mut var = [0.0; 3];
+        let mut sum = Rgb::ZERO;
+        let mut var = Rgb::ZERO;
         let mut rays = [0u64; 3];
         for s in 0..spp {
             let (dx, dy) = if spp == 1 {
@@ -440,16 +444,14 @@ impl<'a> Renderer<'a> {
             };
             let ray = camera.ray(f64::from(x) + dx, f64::from(y) + dy);
             let sample = self.radiance(&ray, &mut rng);
-            for c in 0..3 {
-                sum[c] += sample.radiance[c];
-                var[c] += sample.variance[c];
-            }
+            sum += sample.radiance;
+            var += sample.variance;
             rays[0] += 1;
             rays[1] += sample.shadow_rays;
             rays[2] += sample.gather_rays;
         }
         let n = f64::from(spp);
-        (sum.map(|s| s / n), var.map(|v| v.sqrt() / n), rays)
+        (sum / n, var.map(|v| v.sqrt() / n), rays)
     }
 
     /// Renders the image `camera` sees, tiles in parallel, reporting finished tiles.
@@ -475,7 +477,8 @@ impl<'a> Renderer<'a> {
         let tiles = tiles_x * tiles_y;
         progress.begin("rendering tiles", u64::from(tiles));
         let done = AtomicU64::new(0);
-        type Tile = (u32, u32, Vec<([f64; 3], [f64; 3])>, [u64; 3]);
+        // (x0, y0, per pixel (radiance, standard error), rays)
+        type Tile = (u32, u32, Vec<(Rgb, Rgb)>, [u64; 3]);
         let results: Vec<Tile> = (0..tiles)
             .into_par_iter()
             .map(|k| {
@@ -496,7 +499,7 @@ impl<'a> Renderer<'a> {
             })
             .collect();
         progress.end();
-        let mut image = vec![[0.0; 3]; w as usize * h as usize];
+        let mut image = vec![Rgb::BLACK; w as usize * h as usize];
         let mut std_error = image.clone();
         let mut rays = [0u64; 3];
         for (x0, y0, px, r) in results {
@@ -511,12 +514,16 @@ impl<'a> Renderer<'a> {
                 rays[i] += r[i];
             }
         }
-        let lum = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
         let count = image.len() as f64;
-        let mean_luminance = image.iter().map(lum).sum::<f64>() / count;
+        let mean_luminance = image.iter().map(|p| p.luminance()).sum::<f64>() / count;
         // The channels share their rays, so the luminance error is bounded by the luminance
         // of the channel errors (perfect correlation).
-        let rms_std_error = (std_error.iter().map(|s| lum(s).powi(2)).sum::<f64>() / count).sqrt();
+        let rms_std_error = (std_error
+            .iter()
+            .map(|s| s.luminance().powi(2))
+            .sum::<f64>()
+            / count)
+            .sqrt();
         let stats = RenderStats {
             options: self.options,
             width: w,

@@ -211,7 +211,8 @@ impl Renderer<'_> {
         let patch = &self.solved.mesh.patches[sp.patch as usize];
         let geometric = patch.normal;
         let normal = match self.options.mode {
-            RenderMode::Phong => DVec3::from_array(sp.interpolate(&self.vertex_normals))
+            RenderMode::Phong => sp
+                .interpolate_normal(&self.vertex_normals)
                 .try_normalize()
                 .filter(|n| n.dot(geometric) > 0.0)
                 .unwrap_or(geometric),
@@ -272,10 +273,7 @@ impl Renderer<'_> {
                 out = self.diffuse(sp, sh, rng, &feelers);
             }
             if sh.optics.has_highlight() && !self.scene.lights.is_empty() {
-                let l = self.highlights(ray, sh, &feelers);
-                for (o, v) in out.radiance.iter_mut().zip(l) {
-                    *o += v;
-                }
+                out.radiance += self.highlights(ray, sh, &feelers);
             }
             out.shadow_rays += feelers.cast();
         }
@@ -319,10 +317,8 @@ impl Renderer<'_> {
                 depth + 1,
                 weight * w,
             );
-            for c in 0..3 {
-                out.radiance[c] += coef.0[c] * sub.radiance[c];
-                out.variance[c] += coef.0[c] * coef.0[c] * sub.variance[c];
-            }
+            out.radiance += coef * sub.radiance;
+            out.variance += coef * coef * sub.variance;
             out.shadow_rays += sub.shadow_rays;
             out.gather_rays += sub.gather_rays;
         }
@@ -407,9 +403,9 @@ impl Renderer<'_> {
             .is_none()
     }
 
-    /// `L_s`: every point light's highlight with its shadow feeler, and the feelers cast.
-    fn highlights(&self, ray: &Ray, sh: &Shading, feelers: &Feelers) -> [f64; 3] {
-        let mut out = [0.0; 3];
+    /// `L_s` (W/(m^2 sr)): every point light's highlight behind its shadow feeler.
+    fn highlights(&self, ray: &Ray, sh: &Shading, feelers: &Feelers) -> Rgb {
+        let mut out = Rgb::ZERO;
         let v = -ray.dir;
         for a in PointLights::new(&self.scene.lights).arrivals(sh.point) {
             let (i, d, r2) = (a.index, a.offset, a.distance_squared);
@@ -431,9 +427,7 @@ impl Renderer<'_> {
             if !self.sees_light(sh, i, feelers) {
                 continue;
             }
-            for ((o, ks), i) in out.iter_mut().zip(sh.optics.specular.0).zip(a.intensity.0) {
-                *o += ks * lobe * i * cos / r2;
-            }
+            out += sh.optics.specular * lobe * a.intensity * cos / r2;
         }
         out
     }

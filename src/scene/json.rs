@@ -96,14 +96,14 @@ struct MaterialFile {
 #[serde(untagged)]
 enum Channels {
     Grey(f64),
-    Rgb([f64; 3]),
+    Rgb(Rgb),
 }
 
 impl Channels {
     fn rgb(self) -> Rgb {
         match self {
             Channels::Grey(v) => Rgb::splat(v),
-            Channels::Rgb(c) => Rgb(c),
+            Channels::Rgb(c) => c,
         }
     }
 }

@@ -34,9 +34,9 @@ const QUAD_POINTS: usize = 8;
 /// Reflectance of the receivers of the plate cases.
 pub const PLATE_RHO: f64 = 0.5;
 /// Reflectance per channel of the closed cube.
-pub const CUBE_RHO: [f64; 3] = [0.9, 0.99, 0.999];
+pub const CUBE_RHO: Rgb = Rgb::new(0.9, 0.99, 0.999);
 /// Reflectance per channel of the integrating sphere.
-pub const SPHERE_RHO: [f64; 3] = [0.5, 0.9, 0.99];
+pub const SPHERE_RHO: Rgb = Rgb::new(0.5, 0.9, 0.99);
 /// Height of the occluder in the `occluded` case, and its extent in x and y.
 pub const BLOCKER_Z: f64 = 0.5;
 pub const BLOCKER_LO: f64 = 0.3;
@@ -160,7 +160,7 @@ pub fn instance(case: CaseId, level: usize) -> Instance {
     let h = 1.0 / level as f64;
     match case {
         CaseId::Cube => {
-            let m = vec![material("wall", CUBE_RHO, [1.0; 3])];
+            let m = vec![material("wall", CUBE_RHO, Rgb::splat(1.0))];
             let surfaces = cube_quads()
                 .into_iter()
                 .map(|(name, quad)| surface(name, 0, vec![quad]))
@@ -175,8 +175,8 @@ pub fn instance(case: CaseId, level: usize) -> Instance {
             let level = level.max(4);
             let (cap, rest) = uv_sphere(level, level * 2, level / 4);
             let m = vec![
-                material("cap", SPHERE_RHO, [1.0; 3]),
-                material("wall", SPHERE_RHO, [0.0; 3]),
+                material("cap", SPHERE_RHO, Rgb::splat(1.0)),
+                material("wall", SPHERE_RHO, Rgb::BLACK),
             ];
             Instance {
                 scene: scene(
@@ -191,8 +191,8 @@ pub fn instance(case: CaseId, level: usize) -> Instance {
         }
         CaseId::Parallel | CaseId::Perpendicular | CaseId::Occluded => {
             let mut m = vec![
-                material("receiver", [PLATE_RHO; 3], [0.0; 3]),
-                material("emitter", [0.0; 3], [1.0; 3]),
+                material("receiver", Rgb::splat(PLATE_RHO), Rgb::BLACK),
+                material("emitter", Rgb::BLACK, Rgb::splat(1.0)),
             ];
             let receiver = rect_xy(0.0, 1.0, 0.0, 1.0, 0.0, true);
             let emitter = if case == CaseId::Perpendicular {
@@ -212,7 +212,7 @@ pub fn instance(case: CaseId, level: usize) -> Instance {
             ];
             let mut max_edge = vec![h, EMITTER_EDGE];
             if case == CaseId::Occluded {
-                m.push(material("black", [0.0; 3], [0.0; 3]));
+                m.push(material("black", Rgb::BLACK, Rgb::BLACK));
                 let blocker = rect_xy(
                     BLOCKER_LO, BLOCKER_HI, BLOCKER_LO, BLOCKER_HI, BLOCKER_Z, false,
                 );
@@ -264,8 +264,8 @@ pub fn mesh_instance(inst: &Instance, crease_angle_deg: f64) -> Result<Mesh, mes
     Ok(Mesh::new(vertices, patches, ranges))
 }
 
-/// Exact values per patch or per vertex and channel; `None` where nothing is measured.
-pub type Truth = Vec<Option<[f64; 3]>>;
+/// Exact radiosity (W/m^2) per patch or per vertex; `None` where nothing is measured.
+pub type Truth = Vec<Option<Rgb>>;
 
 /// Exact per-patch values (patch averages) and per-vertex values of `case` on `mesh`, per
 /// channel; entries on unmeasured surfaces are `None`.
@@ -278,7 +278,7 @@ pub fn exact(case: CaseId, inst: &Instance, mesh: &Mesh) -> (Truth, Truth) {
     };
     match case {
         CaseId::Cube => {
-            let b: [f64; 3] = std::array::from_fn(|c| 1.0 / (1.0 - CUBE_RHO[c]));
+            let b = CUBE_RHO.map(|rho| 1.0 / (1.0 - rho));
             (
                 vec![Some(b); mesh.patches.len()],
                 (0..mesh.vertices.len())
@@ -300,8 +300,7 @@ pub fn exact(case: CaseId, inst: &Instance, mesh: &Mesh) -> (Truth, Truth) {
                 .map(|(p, e)| p.area * e)
                 .sum::<f64>()
                 / total;
-            let b =
-                |e: f64| std::array::from_fn(|c| e + SPHERE_RHO[c] * e_avg / (1.0 - SPHERE_RHO[c]));
+            let b = |e: f64| SPHERE_RHO.map(|rho| e + rho * e_avg / (1.0 - rho));
             let patches = emission.iter().map(|&e| Some(b(e))).collect();
             let vertices = (0..mesh.vertices.len())
                 .map(|v| {
@@ -323,7 +322,7 @@ pub fn exact(case: CaseId, inst: &Instance, mesh: &Mesh) -> (Truth, Truth) {
                             .iter()
                             .map(|&v| mesh.vertices[v as usize])
                             .collect();
-                        [patch_average(&corners, &f, graded); 3]
+                        Rgb::splat(patch_average(&corners, &f, graded))
                     })
                 })
                 .collect();
@@ -331,7 +330,7 @@ pub fn exact(case: CaseId, inst: &Instance, mesh: &Mesh) -> (Truth, Truth) {
                 .map(|v| {
                     vertex_surface(v)
                         .filter(|&s| measured(s))
-                        .map(|_| [f(mesh.vertices[v]); 3])
+                        .map(|_| Rgb::splat(f(mesh.vertices[v])))
                 })
                 .collect();
             (patches, vertices)
@@ -447,8 +446,9 @@ fn patch_average(corners: &[DVec3], f: &dyn Fn(DVec3) -> f64, graded: bool) -> f
     sum / area
 }
 
-fn material(name: &str, reflectance: [f64; 3], emission: [f64; 3]) -> Material {
-    Material::diffuse(name, Rgb(reflectance), Rgb(emission))
+/// A diffuse material: `reflectance` per channel, `emission` in W/m^2.
+fn material(name: &str, reflectance: Rgb, emission: Rgb) -> Material {
+    Material::diffuse(name, reflectance, emission)
 }
 
 fn surface(name: &str, material: usize, faces: Vec<Polygon>) -> Surface {

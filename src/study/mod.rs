@@ -308,9 +308,9 @@ impl Study {
     }
 }
 
-/// Relative errors `(max, rms)` of `got` against `exact` over the entries with a truth and
-/// every channel where the truth is positive.
-fn relative_errors(got: &[Rgb], exact: &[Option<[f64; 3]>]) -> (f64, f64, usize) {
+/// Relative errors `(max, rms)` of the radiosities `got` against `exact` over the entries with
+/// a truth and every channel where the truth is positive, and the entries with a truth.
+fn relative_errors(got: &[Rgb], exact: &[Option<Rgb>]) -> (f64, f64, usize) {
     let (mut max, mut sum, mut count, mut entries) = (0.0f64, 0.0, 0usize, 0usize);
     for (g, e) in got.iter().zip(exact) {
         let Some(e) = e else { continue };
