@@ -200,7 +200,11 @@ mod tests {
         assert_eq!(strata(13), (1, 13));
         assert_eq!(strata(1), (1, 1));
         // Pairs (1, 3) and (5, 7): each contributes (a - b)^2 = 4, so Var(mean) = 8 / 16.
-        let v = |x: &[f64]| x.iter().map(|&a| Rgb::new(a, 2.0 * a, 0.0)).collect::<Vec<_>>();
+        let v = |x: &[f64]| {
+            x.iter()
+                .map(|&a| Rgb::new(a, 2.0 * a, 0.0))
+                .collect::<Vec<_>>()
+        };
         let (mean, var) = stratified_mean(&v(&[1.0, 3.0, 5.0, 7.0]), 4);
         assert_eq!((mean[0], var[0], var[1], var[2]), (4.0, 0.5, 2.0, 0.0));
         // An odd row closes with a triple: (1, 2, 6) has mean 3 and sum of squares 14, times

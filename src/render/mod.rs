@@ -518,12 +518,8 @@ impl<'a> Renderer<'a> {
         let mean_luminance = image.iter().map(|p| p.luminance()).sum::<f64>() / count;
         // The channels share their rays, so the luminance error is bounded by the luminance
         // of the channel errors (perfect correlation).
-        let rms_std_error = (std_error
-            .iter()
-            .map(|s| s.luminance().powi(2))
-            .sum::<f64>()
-            / count)
-            .sqrt();
+        let rms_std_error =
+            (std_error.iter().map(|s| s.luminance().powi(2)).sum::<f64>() / count).sqrt();
         let stats = RenderStats {
             options: self.options,
             width: w,

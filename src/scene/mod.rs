@@ -164,7 +164,7 @@ impl Optics {
 
     /// Why these terms are unusable beside diffuse reflectance `kd`, or None.
     pub fn problem(&self, kd: Rgb) -> Option<String> {
-        let ok = |c: Rgb, hi: f64| c.0.iter().all(|v| (0.0..=hi).contains(v));
+        let ok = |c: Rgb, hi: f64| c.iter().all(|v| (0.0..=hi).contains(v));
         if !ok(self.mirror, 1.0) || !ok(self.transmission, 1.0) {
             return Some(format!(
                 "mirror {:?} and transmission {:?} must be in [0, 1] per channel",
@@ -172,12 +172,12 @@ impl Optics {
             ));
         }
         for c in 0..3 {
-            let sum = kd.0[c] + self.mirror.0[c] + self.transmission.0[c];
+            let sum = kd[c] + self.mirror[c] + self.transmission[c];
             if sum > 1.0 + 1e-12 {
                 return Some(format!(
                     "reflectance + mirror + transmission is {sum} in channel {c} (k_d {} + k_r {} + k_t {}); \
                      it must not exceed 1",
-                    kd.0[c], self.mirror.0[c], self.transmission.0[c]
+                    kd[c], self.mirror[c], self.transmission[c]
                 ));
             }
         }
@@ -241,7 +241,7 @@ impl SpecularSphere {
             });
         }
         for c in 0..3 {
-            let (kr, kt) = (o.mirror.0[c], o.transmission.0[c]);
+            let (kr, kt) = (o.mirror[c], o.transmission[c]);
             if !(kr >= 0.0 && kt >= 0.0 && kr + kt <= 1.0) {
                 return Err(SpecularError::Coefficients {
                     index,
@@ -254,12 +254,12 @@ impl SpecularSphere {
             return Err(SpecularError::Ior { index, ior: o.ior });
         }
         for c in 0..3 {
-            if !((0.0..=1.0).contains(&o.specular.0[c])
+            if !((0.0..=1.0).contains(&o.specular[c])
                 && (0.0..=MAX_SHININESS).contains(&o.shininess))
             {
                 return Err(SpecularError::Highlight {
                     index,
-                    specular: o.specular.0[c],
+                    specular: o.specular[c],
                     shininess: o.shininess,
                 });
             }
@@ -305,7 +305,7 @@ impl PointLight {
         if !self.position.is_finite() {
             return Some("position must be finite".into());
         }
-        if !self.intensity.0.iter().all(|v| v.is_finite() && *v >= 0.0) {
+        if !self.intensity.iter().all(|v| v.is_finite() && *v >= 0.0) {
             return Some(format!(
                 "intensity {:?} must be finite and >= 0 per channel",
                 self.intensity.0
@@ -432,7 +432,7 @@ fn check_material(
     ke_line: Option<usize>,
     m: &Material,
 ) -> Result<(), SceneError> {
-    if !m.reflectance.0.iter().all(|r| (0.0..1.0).contains(r)) {
+    if !m.reflectance.iter().all(|r| (0.0..1.0).contains(r)) {
         return Err(SceneError::InvalidReflectance {
             path: path.to_path_buf(),
             line: kd_line,
@@ -440,7 +440,7 @@ fn check_material(
             reflectance: m.reflectance,
         });
     }
-    if !m.emission.0.iter().all(|e| e.is_finite() && *e >= 0.0) {
+    if !m.emission.iter().all(|e| e.is_finite() && *e >= 0.0) {
         return Err(SceneError::InvalidEmission {
             path: path.to_path_buf(),
             line: ke_line,
