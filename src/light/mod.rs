@@ -143,7 +143,10 @@ pub trait LightSource {
     }
 }
 
-/// The closed set of light-source kinds; each variant is one file of this module.
+/// The closed set of light-source kinds; each variant is one file of this module. Targets off
+/// the mesh (point sources) are keyed by their element index for the shadow feelers that the
+/// renderer's gather and highlights share, so a second delta kind must number its elements
+/// after the point lights'.
 #[derive(Clone, Debug)]
 pub enum Light<'a> {
     /// The emitting patches of the mesh ([`emitter`]).

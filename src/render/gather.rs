@@ -53,7 +53,7 @@ use glam::{DVec2, DVec3};
 use super::gouraud::SurfacePoint;
 use super::{RenderOptions, Sample};
 use crate::color::Rgb;
-use crate::light::{Emitters, Irradiance, LightSource, PointLights, Receiver};
+use crate::light::{Irradiance, Light, LightSource, Receiver};
 use crate::pipeline::Solved;
 use crate::sampling::{cosine_hemisphere, orthonormal_basis, Pcg32};
 use crate::trace::{Ray, Tracer};
@@ -64,8 +64,7 @@ use crate::trace::{Ray, Tracer};
 pub(crate) fn gather(
     solved: &Solved,
     trace: &Tracer,
-    emitters: &Emitters,
-    lights: &PointLights,
+    sources: &[Light<'_>],
     sees_light: &dyn Fn(usize) -> bool,
     options: &RenderOptions,
     sp: &SurfacePoint,
@@ -89,9 +88,11 @@ pub(crate) fn gather(
     let n = shading_normal.unwrap_or(geometric);
     let x = sp.point;
 
-    // The light sources in turn, adding up in one estimate: the emitting surfaces (exact
-    // factors, S shadow rays each), then the point lights (I cos / r^2 behind the caller's
-    // `sees_light(index)`, which decides what occludes and counts its feelers once per hit).
+    // The light sources in turn (`light::sources`: the emitting surfaces, then the point
+    // lights), adding up in one estimate. A target on a patch is a point of an emitting
+    // surface: a shadow ray against the mesh, cast and counted here (S per surface). A target
+    // off the mesh is a point source: the caller's `sees_light(index)` decides what occludes
+    // and counts its feelers once per hit (the highlights share them).
     let at = Receiver {
         point: x,
         normal: n,
@@ -99,15 +100,23 @@ pub(crate) fn gather(
         patch: Some(sp.patch),
     };
     let mut direct = Irradiance::default();
-    emitters.add_irradiance(
-        &at,
-        shadow_rays,
-        &mut |q| trace.visible(x, sp.patch, q.point, q.patch.unwrap_or(sp.patch)),
-        rng,
-        &mut direct,
-    );
-    out.shadow_rays += direct.shadow_rays;
-    lights.add_irradiance(&at, 1, &mut |q| sees_light(q.element), rng, &mut direct);
+    let mut cast = 0;
+    for source in sources {
+        source.add_irradiance(
+            &at,
+            shadow_rays,
+            &mut |q| match q.patch {
+                Some(patch) => {
+                    cast += 1;
+                    trace.visible(x, sp.patch, q.point, patch)
+                }
+                None => sees_light(q.element),
+            },
+            rng,
+            &mut direct,
+        );
+    }
+    out.shadow_rays += cast;
     let (h_direct, var_direct) = (direct.value, direct.variance);
 
     let (t, b) = orthonormal_basis(n);

@@ -64,7 +64,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::color::Rgb;
-use crate::light::Emitters;
+use crate::light::Light;
 use crate::pipeline::{Progress, Solved};
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
@@ -300,7 +300,8 @@ pub struct Renderer<'a> {
     scene: &'a Scene,
     solved: &'a Solved,
     trace: Tracer,
-    emitters: Emitters,
+    /// The scene's light sources ([`crate::light::sources`]), in the order the gather adds them.
+    sources: Vec<Light<'a>>,
     options: RenderOptions,
     /// Unit per-vertex normals (Phong mode only).
     vertex_normals: Vec<[f64; 3]>,
@@ -367,7 +368,7 @@ impl<'a> Renderer<'a> {
             scene,
             solved,
             trace,
-            emitters: Emitters::new(&solved.mesh, &solved.emission),
+            sources: crate::light::sources(scene, &solved.mesh, &solved.emission),
             options,
             vertex_normals: if options.mode == RenderMode::Phong {
                 normals::vertex_normals(scene, &solved.mesh)

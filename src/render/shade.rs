@@ -44,7 +44,7 @@ use super::gouraud::{self, SurfacePoint};
 use super::whitted::{reflect, refract};
 use super::{gather, RenderMode, Renderer, Sample};
 use crate::color::Rgb;
-use crate::light::PointLights;
+use crate::light::LightSource;
 use crate::sampling::Pcg32;
 use crate::scene::Optics;
 use crate::trace::{offset_ray_origin, Hit, Ray, Sphere};
@@ -348,8 +348,7 @@ impl Renderer<'_> {
                 gather::gather(
                     self.solved,
                     &self.trace,
-                    &self.emitters,
-                    &PointLights::new(&self.scene.lights),
+                    &self.sources,
                     &|i| self.sees_light(sh, i, feelers),
                     &self.options,
                     sp,
@@ -407,7 +406,7 @@ impl Renderer<'_> {
     fn highlights(&self, ray: &Ray, sh: &Shading, feelers: &Feelers) -> Rgb {
         let mut out = Rgb::ZERO;
         let v = -ray.dir;
-        for a in PointLights::new(&self.scene.lights).arrivals(sh.point) {
+        for a in self.sources.iter().flat_map(|s| s.arrivals(sh.point)) {
             let (i, d, r2) = (a.index, a.offset, a.distance_squared);
             if r2 == 0.0 {
                 continue;

@@ -8,6 +8,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{Accel, Camera, Renderer, SurfacePoint};
+use crate::light::{Emitters, Light};
 use crate::sampling::Pcg32;
 use crate::trace::Ray;
 
@@ -40,23 +41,23 @@ impl<'a> Renderer<'a> {
             .collect();
         let primary_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let shadow: u64 = if self.emitters.is_empty() {
-            0
-        } else {
-            hits.par_iter()
+        let shadow: u64 = match self.emitters() {
+            None => 0,
+            Some(emitters) => hits
+                .par_iter()
                 .enumerate()
                 .map(|(k, sp)| {
                     let Some(sp) = sp.filter(|sp| sp.front) else {
                         return 0;
                     };
                     let mut rng = Pcg32::new(self.options.seed, k as u64);
-                    let k = rng.below(self.emitters.len() as u32) as usize;
-                    let q = self.emitters.point_random(k, &mut rng);
-                    let e = self.emitters.patch(k);
+                    let k = rng.below(emitters.len() as u32) as usize;
+                    let q = emitters.point_random(k, &mut rng);
+                    let e = emitters.patch(k);
                     let _ = std::hint::black_box(self.trace.visible(sp.point, sp.patch, q, e));
                     1
                 })
-                .sum()
+                .sum(),
         };
         let shadow_s = t.elapsed().as_secs_f64();
         let primary = u64::from(w) * u64::from(h);
@@ -125,7 +126,15 @@ impl Renderer<'_> {
 
     /// The centroid of the first emitting patch (a light position for benchmarks), if any.
     pub fn first_emitter_centroid(&self) -> Option<DVec3> {
-        (!self.emitters.is_empty())
-            .then(|| self.solved.mesh.patches[self.emitters.patch(0) as usize].centroid)
+        self.emitters()
+            .map(|e| self.solved.mesh.patches[e.patch(0) as usize].centroid)
+    }
+
+    /// The emitting patches among the sources, if the scene has any.
+    fn emitters(&self) -> Option<&Emitters> {
+        self.sources.iter().find_map(|s| match s {
+            Light::Emitters(e) => Some(e),
+            Light::Points(_) => None,
+        })
     }
 }
