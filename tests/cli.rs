@@ -155,3 +155,56 @@ fn missing_file_and_bad_options_exit_nonzero() {
         );
     }
 }
+
+#[test]
+fn error_messages_say_each_cause_once_and_name_the_real_problem() {
+    let dir = common::tempdir();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    let stderr = |args: &[&str]| {
+        let o = common::run_cli(args);
+        assert!(!o.status.success(), "{args:?} should fail");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    // A library error quoting its source is not followed by the source again.
+    for (args, cause) in [
+        (vec!["--max-edge", "0"], "max_edge must be a length > 0"),
+        (
+            vec!["--formfactor", "hemicube", "--hemicube-res", "7"],
+            "hemicube resolution must be an even number",
+        ),
+        (
+            vec!["--crease-deg", "400"],
+            "the crease angle must be between",
+        ),
+    ] {
+        let mut all = vec!["--quiet", "--out", out];
+        all.extend(args.iter().copied());
+        let text = stderr(&all);
+        assert_eq!(text.matches(cause).count(), 1, "{args:?}: {text}");
+    }
+    // A negative number after a flag is that flag's value, refused for what it is.
+    let text = stderr(&["--max-edge", "-1", "--quiet", "--out", out]);
+    assert!(
+        text.contains("max_edge must be a length > 0") && text.contains("got -1"),
+        "{text}"
+    );
+    let text = stderr(&["solve", "--tolerance", "-1", "--quiet", "--out", out]);
+    assert!(
+        text.contains("--tolerance must be a positive number"),
+        "{text}"
+    );
+    // A near miss of a subcommand is said to be one, not an unknown scene format.
+    let text = stderr(&["rendr"]);
+    assert!(text.contains("did you mean `radiosity render`"), "{text}");
+    let text = stderr(&["viewfactor"]);
+    assert!(
+        text.contains("did you mean `radiosity viewfactors`"),
+        "{text}"
+    );
+    // A missing scene file is named once, with the system's reason.
+    let text = stderr(&["missing.json", "--quiet", "--out", out]);
+    assert_eq!(text.matches("missing.json").count(), 1, "{text}");
+    assert!(text.contains("cannot read the file"), "{text}");
+    assert!(!std::path::Path::new(out).exists(), "nothing written");
+}

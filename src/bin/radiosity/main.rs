@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, Parser, Subcommand};
 
 use radiosity::export::{self, ExportFormat};
 use radiosity::form_factor::{FormFactorKind, FormFactorParams};
@@ -66,7 +66,7 @@ struct SolveArgs {
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// Longest patch edge in scene units (overrides the scene's meshing.max_edge).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     max_edge: Option<f64>,
     #[command(flatten)]
     ff: FormFactorArgs,
@@ -74,13 +74,13 @@ struct SolveArgs {
     #[arg(long, default_value = "gauss-seidel")]
     solver: SolverKind,
     /// Stop at this relative residual (shooting: unshot fraction of emitted power).
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, allow_negative_numbers = true)]
     tolerance: f64,
     /// Iteration (sweep) cap for Jacobi, Gauss-Seidel and Krylov.
     #[arg(long, default_value_t = 10_000)]
     max_iterations: usize,
     /// Gauss-Seidel over-relaxation factor omega in (0, 2).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     omega: f64,
     /// Shooting: overshooting (Feda & Purgathofer 1992).
     #[arg(long)]
@@ -95,7 +95,7 @@ struct SolveArgs {
     #[arg(long, default_value_t = 0)]
     row_cache: usize,
     /// Crease angle in degrees: per-vertex values are never averaged across sharper edges.
-    #[arg(long, default_value_t = pipeline::DEFAULT_CREASE_DEG)]
+    #[arg(long, default_value_t = pipeline::DEFAULT_CREASE_DEG, allow_negative_numbers = true)]
     crease_deg: f64,
     /// Point lights' first shot: shadow rays per patch and light (penumbra noise ~ N^-1/2).
     #[arg(long, default_value_t = radiosity::light::DEFAULT_LIGHT_SAMPLES)]
@@ -141,7 +141,7 @@ struct FormFactorArgs {
     memory_budget: Option<u64>,
     /// Store the form factors as a sparse (CSR) matrix, dropping entries below this value;
     /// no dense matrix is held (the report gives what was dropped).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     sparse_threshold: Option<f64>,
     /// Patch budget: meshing refuses to make more (checked before allocating).
     #[arg(long, default_value_t = pipeline::DEFAULT_MAX_PATCHES)]
@@ -173,7 +173,7 @@ struct ViewfactorArgs {
     scene: PathBuf,
     /// Longest patch edge in scene units (default: the scene's, else no subdivision for the
     /// analytic method and a 25th of the scene's diagonal for the others).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     max_edge: Option<f64>,
     #[command(flatten)]
     ff: FormFactorArgs,
@@ -246,7 +246,7 @@ struct ImageArgs {
     shadow_rays: u32,
     /// Exposure k (display value = k * radiance); default: automatic, the 95th percentile of
     /// pixel luminance maps to 0.9.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     exposure: Option<f64>,
     /// Also time primary and shadow rays per second with the BVH and with the grid.
     #[arg(long)]
@@ -265,7 +265,7 @@ struct ImageArgs {
     #[arg(long, default_value_t = render::whitted::MAX_DEPTH)]
     max_depth: u32,
     /// Ray-tree weight cutoff: a branch whose product of coefficients falls below it stops.
-    #[arg(long, default_value_t = render::whitted::MIN_WEIGHT)]
+    #[arg(long, default_value_t = render::whitted::MIN_WEIGHT, allow_negative_numbers = true)]
     min_weight: f64,
     /// Highlight lobe of point lights on materials with `specular`: blinn or phong.
     #[arg(long, default_value = "blinn")]
@@ -389,7 +389,8 @@ impl ImageArgs {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run_solve(&cli.solve, &ImageArgs::solve_default()),
+        None => mistyped_subcommand(cli.solve.scene.as_deref())
+            .and_then(|()| run_solve(&cli.solve, &ImageArgs::solve_default())),
         Some(Command::Solve(args)) => run_solve(&args, &ImageArgs::solve_default()),
         Some(Command::Render(args)) => run_solve(&args.solve, &args.image),
         Some(Command::Viewfactors(args)) => run_viewfactors(&args),
@@ -400,10 +401,65 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes joined by ": ", each said once: a library error that already
+/// quotes its source (so that it reads whole on its own) is not followed by that source again.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    let mut last = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !last.is_empty() && last.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+        last = text;
+    }
+    out
+}
+
+/// A scene argument that names no file, has no extension and is within two edits of a
+/// subcommand (`radiosity rendr`) is a typo of that subcommand, not a scene.
+fn mistyped_subcommand(scene: Option<&Path>) -> Result<()> {
+    let Some(name) = scene.filter(|p| p.extension().is_none() && !p.exists()) else {
+        return Ok(());
+    };
+    let name = name.to_string_lossy();
+    let nearest = Cli::command()
+        .get_subcommands()
+        .map(|c| c.get_name().to_string())
+        .map(|c| (edit_distance(&name, &c), c))
+        .min();
+    match nearest {
+        Some((d, c)) if d <= 2 => bail!(
+            "'{name}' is neither a scene file nor a subcommand; did you mean `radiosity {c}`?"
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// Levenshtein distance between two short strings (insertions, deletions, substitutions).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let substitution = diagonal + usize::from(ca != *cb);
+            diagonal = row[j + 1];
+            row[j + 1] = substitution.min(row[j] + 1).min(row[j + 1] + 1);
+        }
+    }
+    row[b.len()]
 }
 
 /// Progress bars on stderr (hidden with --quiet, or when stderr is not a terminal).
@@ -447,7 +503,8 @@ impl Progress for Bars {
 fn load_scene(path: Option<&Path>) -> Result<Scene> {
     let scene = match path {
         None => scene::cornell_box(),
-        Some(p) => scene::load(p).with_context(|| format!("loading scene {}", p.display()))?,
+        // Scene errors name the file (and line, surface) themselves.
+        Some(p) => scene::load(p)?,
     };
     for w in &scene.warnings {
         eprintln!("warning: {w}");
