@@ -85,11 +85,14 @@ pub enum PipelineError {
     #[error("scene '{scene}' has no patches to solve")]
     Empty { scene: String },
     #[error(
-        "the dense form-factor matrix for {patches} patches needs {needed} bytes, over the memory budget of \
-         {budget} bytes; at most {fits} patches fit (raise --max-edge, or use --solver shooting, which needs no matrix)"
+        "the dense form-factor matrix for {patches} patches ({matrix} bytes) and the solver's working memory \
+         ({working} bytes) need {needed} bytes, over the memory budget of {budget} bytes; about {fits} patches \
+         fit (raise --max-edge or --memory-budget, or use --solver shooting, which needs no matrix)"
     )]
     OverBudget {
         patches: usize,
+        matrix: u64,
+        working: u64,
         needed: u64,
         budget: u64,
         fits: usize,
@@ -278,23 +281,30 @@ pub fn available_memory() -> Option<u64> {
 }
 
 /// The memory budget in force: the option, or three quarters of the available memory
-/// (4 GiB when unknown).
+/// (4 GiB when unknown). It bounds the large allocations the budget checks count (F, the
+/// solver's working memory, render buffers); the quarter left covers the O(n) rest (mesh, BVH,
+/// per-patch vectors, exports).
 pub fn memory_budget(options: &SolveOptions) -> u64 {
     options
         .memory_budget
         .unwrap_or_else(|| available_memory().map(|m| m / 4 * 3).unwrap_or(4 << 30))
 }
 
-/// Checks that a dense n x n f64 matrix fits the budget, before allocating it.
+/// Checks that a dense n x n f64 matrix and `working` more bytes (the solver's, e.g. LU's
+/// factors) fit the budget, before allocating either.
 ///
 /// # Errors
-/// [`PipelineError::OverBudget`], saying how many patches would fit.
-pub fn check_dense_budget(n: usize, budget: u64) -> Result<(), PipelineError> {
-    let needed = (n as u64).saturating_mul(n as u64).saturating_mul(8);
+/// [`PipelineError::OverBudget`], saying about how many patches would fit (both terms grow
+/// as n², so the count scales by the square root of budget over need).
+pub fn check_dense_budget(n: usize, working: u64, budget: u64) -> Result<(), PipelineError> {
+    let matrix = (n as u64).saturating_mul(n as u64).saturating_mul(8);
+    let needed = matrix.saturating_add(working);
     if needed > budget {
-        let fits = ((budget / 8) as f64).sqrt().floor() as usize;
+        let fits = (n as f64 * (budget as f64 / needed as f64).sqrt()).floor() as usize;
         return Err(PipelineError::OverBudget {
             patches: n,
+            matrix,
+            working,
             needed,
             budget,
             fits,
@@ -436,13 +446,15 @@ pub struct Transport<'m> {
 }
 
 /// Computes F with `method`, held as `storage` asks: rows on demand, or stored (CSR when
-/// `options.sparse_threshold` is set, else a dense matrix checked against the memory budget).
+/// `options.sparse_threshold` is set, else a dense matrix checked against the memory budget
+/// together with the `working` bytes the solve will need beside it).
 ///
 /// # Errors
 /// [`PipelineError::OverBudget`] before a dense matrix that does not fit is allocated.
 pub fn transport_stage<'m>(
     method: &'m dyn FormFactorMethod,
     storage: Storage,
+    working: u64,
     options: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Transport<'m>, PipelineError> {
@@ -469,7 +481,7 @@ pub fn transport_stage<'m>(
             }
         }
         (Storage::Stored, None) => {
-            check_dense_budget(n, memory_budget(options))?;
+            check_dense_budget(n, working, memory_budget(options))?;
             progress.begin("form factors", n as u64);
             let (m, estimates) = form_factor::compute_dense(method, &|d| progress.update(d as u64));
             progress.end();
@@ -563,7 +575,10 @@ pub fn solve_scene(
     let emitters = crate::light::emitting_patches(&meshed.emission);
     let method = form_factor::make_method(&options.form_factor, &meshed.mesh, &trace, &emitters)?;
     let solver = options.solver.build(&options.solver_options);
-    let transport = transport_stage(method.as_ref(), solver.storage(), options, progress)?;
+    let distinct = solvers::distinct_channels(&meshed.reflectance);
+    let working = options.solver.working_bytes(meshed.len(), distinct) as u64;
+    let storage = solver.storage();
+    let transport = transport_stage(method.as_ref(), storage, working, options, progress)?;
     timings.form_factors = t.elapsed().as_secs_f64();
 
     let t = Instant::now();

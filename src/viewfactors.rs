@@ -66,7 +66,7 @@ pub fn view_factors(
     // Pure geometry: no emitters, so no entry is treated apart.
     let method = form_factor::make_method(params, mesh, &trace, &[])?;
     let transport =
-        pipeline::transport_stage(method.as_ref(), Storage::Stored, &options, progress)?;
+        pipeline::transport_stage(method.as_ref(), Storage::Stored, 0, &options, progress)?;
     let f = transport.factors.rows();
     let estimates = &transport.estimates;
     let time_s = t.elapsed().as_secs_f64();

@@ -191,7 +191,7 @@ fn error_messages_say_each_cause_once_and_name_the_real_problem() {
     );
     let text = stderr(&["solve", "--tolerance", "-1", "--quiet", "--out", out]);
     assert!(
-        text.contains("--tolerance must be a positive number"),
+        text.contains("--tolerance must be a relative residual in (0, 1)"),
         "{text}"
     );
     // A near miss of a subcommand is said to be one, not an unknown scene format.
@@ -207,4 +207,82 @@ fn error_messages_say_each_cause_once_and_name_the_real_problem() {
     assert_eq!(text.matches("missing.json").count(), 1, "{text}");
     assert!(text.contains("cannot read the file"), "{text}");
     assert!(!std::path::Path::new(out).exists(), "nothing written");
+}
+
+#[test]
+fn memory_is_budgeted_with_units_before_any_work() {
+    let dir = common::tempdir();
+    let scene = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json([0.5; 3], [1.0; 3], 0.05),
+    );
+    let out = dir.path().join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "solve",
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--rays",
+            "16",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        common::run_cli(&args)
+    };
+    // 2400 patches: F is 46,080,000 bytes; LU adds one n x n factor per distinct channel
+    // (grey: one), so it needs twice what Gauss-Seidel needs. The 512x512 summary render needs
+    // 29,360,128 bytes, checked on its own.
+    let gs = run(&["--memory-budget", "64M"]);
+    assert!(
+        gs.status.success(),
+        "{}",
+        String::from_utf8_lossy(&gs.stderr)
+    );
+    std::fs::remove_dir_all(&out).unwrap();
+    let lu = run(&["--memory-budget", "64M", "--solver", "lu"]);
+    let text = String::from_utf8_lossy(&lu.stderr);
+    assert!(!lu.status.success(), "LU within 64 MiB: {text}");
+    assert!(
+        text.contains("2400 patches (46080000 bytes) and the solver's working memory")
+            && text.contains("over the memory budget of 67108864 bytes"),
+        "{text}"
+    );
+    assert!(!out.exists(), "nothing written before the budget check");
+    // Render buffers are budgeted before the solve starts.
+    let big = run(&["--memory-budget", "64M"]);
+    assert!(big.status.success());
+    std::fs::remove_dir_all(&out).unwrap();
+    let o = common::run_cli(&[
+        "render",
+        scene.to_str().unwrap(),
+        "--width",
+        "4096",
+        "--height",
+        "4096",
+        "--memory-budget",
+        "64M",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && text.contains("a 4096x4096 render needs"),
+        "{text}"
+    );
+    assert!(!out.exists(), "nothing written");
+    for bad in ["2X", "-1G", "0"] {
+        let o = run(&["--memory-budget", bad]);
+        assert!(!o.status.success(), "--memory-budget {bad} accepted");
+    }
+    for tolerance in ["1", "2", "0", "-0.001"] {
+        let o = run(&["--tolerance", tolerance]);
+        let text = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && text.contains("relative residual in (0, 1)"),
+            "--tolerance {tolerance}: {text}"
+        );
+    }
 }

@@ -43,11 +43,7 @@ pub fn bench_solvers(problem: &Problem<'_>, kinds: &[SolverKind], tolerance: f64
         ..SolverOptions::default()
     };
     let n = problem.len();
-    let distinct = {
-        let channel = |c: usize| problem.reflectance.iter().map(move |r| r[c].to_bits());
-        let same = |a: usize, b: usize| channel(a).eq(channel(b));
-        1 + usize::from(!same(0, 1)) + usize::from(!same(0, 2) && !same(1, 2))
-    };
+    let distinct = crate::lu::distinct_channels(problem.reflectance);
     kinds
         .iter()
         .map(|&kind| {

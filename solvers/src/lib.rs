@@ -41,7 +41,7 @@ pub use gauss_seidel::GaussSeidelSolver;
 pub use jacobi::JacobiSolver;
 pub use kind::{SolverKind, SolverOptions, UnknownSolver};
 pub use krylov::{KrylovMethod, KrylovSolver};
-pub use lu::{LuFactorization, LuFactors, LuSolver};
+pub use lu::{distinct_channels, LuFactorization, LuFactors, LuSolver};
 pub use operator::{dot_row, DenseMatrix, FormFactorOperator, FormFactorRows};
 pub use problem::{
     Control, NoObserver, Observer, PowerTotals, Problem, ProblemError, ResidualMeasure, Solution,

@@ -357,6 +357,14 @@ impl LuFactors {
     }
 }
 
+/// How many distinct per-channel reflectance vectors `reflectance` has (1 to 3): LU factors
+/// `I - diag(rho_c) F` once per distinct channel.
+pub fn distinct_channels(reflectance: &[Rgb]) -> usize {
+    let channel = |c: usize| reflectance.iter().map(move |r| r[c].to_bits());
+    let same = |a: usize, b: usize| channel(a).eq(channel(b));
+    1 + usize::from(!same(0, 1)) + usize::from(!same(0, 2) && !same(1, 2))
+}
+
 /// Copies an operator's rows into a dense matrix (rows in parallel).
 pub(crate) fn dense_from_rows(rows: &dyn FormFactorRows) -> DenseMatrix {
     use rayon::prelude::*;

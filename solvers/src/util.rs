@@ -220,15 +220,16 @@ impl<'o> Monitor<'o> {
     }
 }
 
-/// Rejects a tolerance that is not a finite positive number.
+/// Rejects a tolerance outside (0, 1).
 pub(crate) fn check_tolerance(tolerance: f64) -> Result<(), SolveError> {
-    if tolerance > 0.0 && tolerance.is_finite() {
+    // A relative residual (or unshot fraction) of 1 is met by B = 0 or B = E: no solve at all.
+    if tolerance > 0.0 && tolerance < 1.0 {
         Ok(())
     } else {
         Err(SolveError::InvalidOption {
             option: "tolerance",
             value: tolerance.to_string(),
-            expected: "a finite number > 0",
+            expected: "a relative residual in (0, 1)",
         })
     }
 }

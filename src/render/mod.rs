@@ -180,6 +180,40 @@ pub enum RenderError {
     Zero { what: &'static str },
     #[error("image size {width}x{height} must be within 1..={max} per side")]
     Size { width: u32, height: u32, max: u32 },
+    #[error(
+        "a {width}x{height} render needs about {needed} bytes ({BYTES_PER_PIXEL} per pixel), over the \
+         memory budget of {budget} bytes (lower --width/--height or raise --memory-budget)"
+    )]
+    OverBudget {
+        width: u32,
+        height: u32,
+        needed: u64,
+        budget: u64,
+    },
+}
+
+/// Peak bytes a render holds per pixel: the finished tiles (radiance and standard error,
+/// 48), the assembled image and error images (48), and the largest writer's buffer (f32 RGB
+/// for PFM/EXR, 12, plus slack for PNG rows and compression, 4).
+pub const BYTES_PER_PIXEL: u64 = 112;
+
+/// Checks a `width` x `height` render against a memory budget before any buffer is made.
+///
+/// # Errors
+/// [`RenderError::OverBudget`] with the bytes it would need.
+pub fn check_memory(width: u32, height: u32, budget: u64) -> Result<(), RenderError> {
+    let needed = u64::from(width)
+        .saturating_mul(u64::from(height))
+        .saturating_mul(BYTES_PER_PIXEL);
+    if needed > budget {
+        return Err(RenderError::OverBudget {
+            width,
+            height,
+            needed,
+            budget,
+        });
+    }
+    Ok(())
 }
 
 /// One sample's radiance, its estimated variance, and the secondary rays it cast.
@@ -285,14 +319,31 @@ pub fn camera_for(
             Camera::auto(lo, hi, 512, 512)
         }
     };
-    let aspect = f64::from(base.width) / f64::from(base.height);
-    let (w, h) = match (width, height) {
+    let (w, h) = sized(base.width, base.height, width, height);
+    base.with_size(w, h)
+}
+
+/// The image size [`camera_for`] gives, known before the scene is solved (for budget checks).
+pub fn image_size(scene: &Scene, width: Option<u32>, height: Option<u32>) -> (u32, u32) {
+    let (w, h) = match &scene.camera {
+        Some(spec) => {
+            let c = Camera::from_spec(spec);
+            (c.width, c.height)
+        }
+        None => (512, 512),
+    };
+    sized(w, h, width, height)
+}
+
+/// `width` x `height` where given, the other side from the base's aspect ratio.
+fn sized(base_w: u32, base_h: u32, width: Option<u32>, height: Option<u32>) -> (u32, u32) {
+    let aspect = f64::from(base_w) / f64::from(base_h);
+    match (width, height) {
         (Some(w), Some(h)) => (w, h),
         (Some(w), None) => (w, ((f64::from(w) / aspect).round() as u32).max(1)),
         (None, Some(h)) => (((f64::from(h) * aspect).round() as u32).max(1), h),
-        (None, None) => (base.width, base.height),
-    };
-    base.with_size(w, h)
+        (None, None) => (base_w, base_h),
+    }
 }
 
 /// Shades a solved mesh.

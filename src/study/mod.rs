@@ -511,9 +511,17 @@ pub fn run_study(
                 let method = form_factor::make_method(&config.params(), mesh, &trace, &emitters)
                     .map_err(|e| fail(&label, "")(PipelineError::from(e)))?;
                 // Every solver of the grid reads the same stored F.
+                // Budgeted for the largest working memory among the grid's solvers.
+                let distinct = ::solvers::distinct_channels(&meshed.reflectance);
+                let working = solvers
+                    .iter()
+                    .map(|k| k.working_bytes(n, distinct))
+                    .max()
+                    .unwrap_or(0) as u64;
                 let transport = pipeline::transport_stage(
                     method.as_ref(),
                     Storage::Stored,
+                    working,
                     &SolveOptions::default(),
                     &NoProgress,
                 )

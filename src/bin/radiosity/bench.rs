@@ -222,8 +222,15 @@ pub fn run(quick: bool) -> Result<()> {
         let method =
             form_factor::make_method(&options.form_factor, &meshed.mesh, trace, &emitters)?;
         // Every solver of the table reads the same stored F.
-        let transport =
-            pipeline::transport_stage(method.as_ref(), Storage::Stored, &options, &NoProgress)?;
+        let working =
+            SolverKind::Lu.working_bytes(n, solvers::distinct_channels(&meshed.reflectance));
+        let transport = pipeline::transport_stage(
+            method.as_ref(),
+            Storage::Stored,
+            working as u64,
+            &options,
+            &NoProgress,
+        )?;
         let f = &transport.factors;
         let problem = Problem::new(f, &meshed.reflectance, &meshed.emission, &meshed.area)?;
         let kinds: Vec<SolverKind> = SolverKind::ALL

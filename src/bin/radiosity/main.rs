@@ -136,8 +136,10 @@ struct FormFactorArgs {
     /// Monte Carlo: count rays toward emitters too, instead of exact emitter entries.
     #[arg(long)]
     pure_rays: bool,
-    /// Bytes the form-factor matrix may use (default: 3/4 of available memory).
-    #[arg(long)]
+    /// Bytes the form-factor matrix, the solver's working memory and the render buffers may
+    /// use, with an optional unit: 2G, 512M, 1.5GiB, 300000 (K/M/G/T are powers of 1024;
+    /// default: 3/4 of available memory).
+    #[arg(long, value_parser = parse_bytes)]
     memory_budget: Option<u64>,
     /// Store the form factors as a sparse (CSR) matrix, dropping entries below this value;
     /// no dense matrix is held (the report gives what was dropped).
@@ -319,6 +321,32 @@ fn parse_sphereflake(s: &str) -> std::result::Result<Flake, String> {
         })
         .collect::<std::result::Result<_, _>>()
         .map(Flake)
+}
+
+/// A byte count with an optional binary unit: `300000`, `64K`, `512M`, `2G`, `1.5GiB`, `1T`
+/// (K/M/G/T and KiB/MiB/GiB/TiB and KB/MB/GB/TB all mean powers of 1024; `B` alone is bytes).
+fn parse_bytes(s: &str) -> std::result::Result<u64, String> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let value: f64 = number
+        .parse()
+        .map_err(|_| format!("'{s}' is not a byte count (e.g. 2G, 512M, 300000)"))?;
+    let power = match unit.trim().to_ascii_uppercase().as_str() {
+        "" | "B" => 0,
+        "K" | "KB" | "KIB" => 1,
+        "M" | "MB" | "MIB" => 2,
+        "G" | "GB" | "GIB" => 3,
+        "T" | "TB" | "TIB" => 4,
+        other => return Err(format!("'{s}': unknown unit '{other}' (use K, M, G or T)")),
+    };
+    let bytes = value * 1024f64.powi(power);
+    if !(bytes >= 1.0 && bytes < u64::MAX as f64) {
+        return Err(format!("'{s}' is not a byte count of at least 1 byte"));
+    }
+    Ok(bytes.floor() as u64)
 }
 
 fn parse_numbers(s: &str) -> std::result::Result<Vec<f64>, String> {
@@ -518,9 +546,9 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
     let t = Instant::now();
     let scene = load_scene(args.scene.as_deref())?;
     let load_s = t.elapsed().as_secs_f64();
-    if !(args.tolerance > 0.0 && args.tolerance.is_finite()) {
+    if !(args.tolerance > 0.0 && args.tolerance < 1.0) {
         bail!(
-            "--tolerance must be a positive number, got {}",
+            "--tolerance must be a relative residual in (0, 1), got {}",
             args.tolerance
         );
     }
@@ -554,6 +582,9 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<()> {
             bail!("--sparse-threshold must be a finite number >= 0, got {t}");
         }
     }
+    // The render's buffers are checked against the budget before any work starts.
+    let (width, height) = render::image_size(&scene, image.width, image.height);
+    render::check_memory(width, height, pipeline::memory_budget(&options))?;
     let bars = Bars {
         quiet: args.quiet,
         bar: Default::default(),
@@ -892,4 +923,33 @@ fn print_summary(
         println!("wrote {}", w.display());
     }
     println!("wrote {}", report.display());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn byte_counts_take_binary_units() {
+        assert_eq!(parse_bytes("300000"), Ok(300_000));
+        assert_eq!(parse_bytes("64K"), Ok(64 << 10));
+        assert_eq!(parse_bytes("512M"), Ok(512 << 20));
+        assert_eq!(parse_bytes("2G"), Ok(2 << 30));
+        assert_eq!(parse_bytes("2gb"), Ok(2 << 30));
+        assert_eq!(parse_bytes("1.5GiB"), Ok(3 << 29));
+        assert_eq!(parse_bytes("1T"), Ok(1 << 40));
+        assert_eq!(parse_bytes("10B"), Ok(10));
+        for bad in ["", "G", "-1G", "2X", "0", "0.1", "1e3", "1.2.3M"] {
+            assert!(parse_bytes(bad).is_err(), "{bad:?} accepted");
+        }
+    }
+
+    #[test]
+    fn edit_distance_counts_single_edits() {
+        assert_eq!(edit_distance("render", "render"), 0);
+        assert_eq!(edit_distance("rendr", "render"), 1);
+        assert_eq!(edit_distance("sovle", "solve"), 2);
+        assert_eq!(edit_distance("", "study"), 5);
+        assert_eq!(edit_distance("bench", "study"), 5);
+    }
 }
