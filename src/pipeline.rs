@@ -122,8 +122,9 @@ pub struct FormFactorSummary {
     pub method: &'static str,
     /// Rays cast per patch, for methods that count rays.
     pub rays_per_patch: Option<usize>,
-    /// Largest per-entry error estimate over all rows (see [`RowEstimate::error`]).
-    pub max_entry_error: f64,
+    /// Largest per-entry error estimate over all rows (see [`RowEstimate::error`]); None when
+    /// the rows were computed on demand and no estimate was kept.
+    pub max_entry_error: Option<f64>,
     /// Smallest, mean and largest row sum (None when rows were computed on demand).
     pub row_sum_min: Option<f64>,
     pub row_sum_mean: Option<f64>,
@@ -441,7 +442,8 @@ impl FormFactorRows for Factors<'_> {
 /// The transport stage's output: F and what the method said about each stored row.
 pub struct Transport<'m> {
     pub factors: Factors<'m>,
-    /// Per-row estimates, when the rows were computed into a dense matrix (empty otherwise).
+    /// Per-row estimates of the stored rows, dense or CSR (before dropping); empty for rows on
+    /// demand.
     pub estimates: Vec<RowEstimate>,
 }
 
@@ -467,8 +469,10 @@ pub fn transport_stage<'m>(
         (Storage::Stored, Some(threshold)) => {
             progress.begin("form factors (sparse rows)", n as u64);
             let done = std::sync::atomic::AtomicUsize::new(0);
+            let estimates: Vec<std::sync::OnceLock<RowEstimate>> =
+                (0..n).map(|_| std::sync::OnceLock::new()).collect();
             let csr = CsrOperator::from_rows(n, threshold, &|i, out| {
-                method.row(i, out);
+                let _ = estimates[i].set(method.row(i, out));
                 let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if d % 64 == 0 {
                     progress.update(d as u64);
@@ -477,7 +481,10 @@ pub fn transport_stage<'m>(
             progress.end();
             Transport {
                 factors: Factors::Sparse { csr, threshold },
-                estimates: Vec::new(),
+                estimates: estimates
+                    .into_iter()
+                    .map(|e| e.into_inner().unwrap_or_default())
+                    .collect(),
             }
         }
         (Storage::Stored, None) => {
@@ -781,11 +788,13 @@ fn summarize(
     FormFactorSummary {
         method: method.name(),
         rays_per_patch: method.rays_per_patch(),
-        max_entry_error: transport
-            .estimates
-            .iter()
-            .map(|e| e.error)
-            .fold(0.0, f64::max),
+        max_entry_error: (!transport.estimates.is_empty()).then(|| {
+            transport
+                .estimates
+                .iter()
+                .map(|e| e.error)
+                .fold(0.0, f64::max)
+        }),
         row_sum_min: row_sums.map(|s| s.iter().copied().fold(f64::INFINITY, f64::min)),
         row_sum_mean: row_sums.map(|s| s.iter().sum::<f64>() / n),
         row_sum_max: row_sums.map(|s| s.iter().copied().fold(0.0, f64::max)),

@@ -138,6 +138,9 @@ fn json_cube_shooting_conserves_power() {
     // Thousands of shots over 96 rows: keep every row once computed.
     opts.solver_options.cache_bytes = 1 << 20;
     let solved = common::solve(&scene, &opts);
+    // Rows on demand keep no estimates: the summary says "not computed", never 0.
+    assert_eq!(solved.form_factors.max_entry_error, None);
+    assert_eq!(solved.form_factors.row_sum_mean, None);
     let area: f64 = solved.mesh.total_area();
     for c in 0..3 {
         let exact = E[c] / (1.0 - RHO[c]);

@@ -152,6 +152,12 @@ fn sparse_storage_matches_dense() {
         "CSR {} bytes",
         exact.form_factors.bytes
     );
+    // The same rows, the same estimates: CSR storage keeps the method's stated entry error.
+    assert!(dense.form_factors.max_entry_error.is_some_and(|e| e > 0.0));
+    assert_eq!(
+        exact.form_factors.max_entry_error,
+        dense.form_factors.max_entry_error
+    );
     let b_max = dense
         .radiosity
         .iter()

@@ -64,7 +64,7 @@ pub fn report_json(scene: &Scene, solved: &Solved, timings: &Timings) -> Value {
             "method": ff.method,
             "rays_per_patch": ff.rays_per_patch,
             "exact_emitter_entries": ff.exact_emitters,
-            "max_entry_error": finite(ff.max_entry_error),
+            "max_entry_error": ff.max_entry_error.map(finite),
             "row_sum": {"min": ff.row_sum_min.map(finite), "mean": ff.row_sum_mean.map(finite),
                         "max": ff.row_sum_max.map(finite)},
             "storage": ff.storage,

@@ -868,12 +868,17 @@ fn print_summary(
         solved.max_edge
     );
     let ff = &solved.form_factors;
+    let entry_error = ff
+        .max_entry_error
+        .map_or("not computed".to_string(), |e| format!("{e:.2e}"));
     let detail = match (ff.row_sum_min, ff.row_sum_mean, ff.row_sum_max) {
         (Some(lo), Some(mean), Some(hi)) => format!(
-            "max entry error {:.2e}, row sums {lo:.4}..{hi:.4} (mean {mean:.4}), {} {} bytes",
-            ff.max_entry_error, ff.storage, ff.bytes
+            "max entry error {entry_error}, row sums {lo:.4}..{hi:.4} (mean {mean:.4}), {} {} bytes",
+            ff.storage, ff.bytes
         ),
-        _ => "rows computed on demand (no matrix stored)".to_string(),
+        _ => format!(
+            "rows computed on demand (no matrix stored; max entry error and row sums {entry_error})"
+        ),
     };
     println!(
         "form factors: {}{}{}, {detail}",
