@@ -722,18 +722,21 @@ impl Observer for ProgressObserver<'_> {
     }
 }
 
-/// `H_i = sum_j F_ij B_j` and the row sums of F.
+/// `H_i = sum_j F_ij B_j` and the row sums of F, each row read once.
 fn gather_irradiance(rows: &dyn FormFactorRows, b: &[Rgb]) -> (Vec<Rgb>, Vec<f64>) {
     use rayon::prelude::*;
     (0..b.len())
         .into_par_iter()
-        .map(|i| match rows.as_dense() {
-            Some(m) => (m.gather(i, b), m.row(i).iter().sum::<f64>()),
-            None => {
-                let mut row = vec![0.0; b.len()];
-                rows.row_into(i, &mut row);
-                (rows.gather(i, b), row.iter().sum::<f64>())
-            }
+        .map_init(Vec::new, |buffer, i| {
+            let row: &[f64] = match rows.as_dense() {
+                Some(m) => m.row(i),
+                None => {
+                    buffer.resize(b.len(), 0.0);
+                    rows.row_into(i, buffer);
+                    buffer
+                }
+            };
+            (solvers::dot_row(row, b), row.iter().sum::<f64>())
         })
         .unzip()
 }

@@ -63,14 +63,11 @@ impl SurfacePoint {
 
     /// The barycentric interpolation of per-vertex `normals` at this point (not normalised).
     pub fn interpolate_normal(&self, normals: &[[f64; 3]]) -> DVec3 {
-        let mut out = [0.0; 3];
-        for (&c, &w) in self.corners.iter().zip(&self.weights) {
-            let n = normals[c as usize];
-            for k in 0..3 {
-                out[k] += w * n[k];
-            }
-        }
-        DVec3::from_array(out)
+        self.corners
+            .iter()
+            .zip(&self.weights)
+            .map(|(&c, &w)| DVec3::from_array(normals[c as usize]) * w)
+            .sum()
     }
 }
 
