@@ -181,6 +181,23 @@ pub(crate) fn bisect(
     limit: u64,
 ) -> Result<Vec<[u32; 3]>, u64> {
     let h2 = max_edge * max_edge;
+    bisect_where(verts, tris, limit, &|p: &[DVec3; 3]| {
+        (0..3).any(|k| p[k].distance_squared(p[(k + 1) % 3]) > h2)
+    })
+}
+
+/// Refines `tris` as [`bisect`] does, for as long as `needs_split` holds for a triangle's
+/// corners (a size field: it must become false once edges are short enough, or refinement
+/// runs to `limit`).
+///
+/// # Errors
+/// The triangle count reached, as soon as it exceeds `limit`.
+pub(crate) fn bisect_where(
+    verts: &mut Vec<DVec3>,
+    tris: Vec<[u32; 3]>,
+    limit: u64,
+    needs_split: &dyn Fn(&[DVec3; 3]) -> bool,
+) -> Result<Vec<[u32; 3]>, u64> {
     let n = tris.len();
     // Rings of the initial edges, from a map over undirected edges.
     let mut next = vec![[NONE; 3]; n];
@@ -211,7 +228,7 @@ pub(crate) fn bisect(
         ring: Vec::new(),
     };
     while let Some(t) = b.stack.pop() {
-        while b.longest(t).1 > h2 {
+        while needs_split(&b.tris[t as usize].map(|v| b.verts[v as usize])) {
             b.refine(t);
             if b.tris.len() as u64 > limit {
                 return Err(b.tris.len() as u64);

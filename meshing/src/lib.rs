@@ -19,14 +19,16 @@
 mod bisect;
 mod crease;
 mod grid;
+pub mod imprint;
 mod mesh;
 mod pairing;
 mod polygon;
 pub mod sphere;
 mod subdivide;
 
+pub use imprint::{HiddenPart, ImprintOptions, ImprintSummary, ImprintWarning};
 pub use mesh::{
     mesh_surfaces, Mesh, MeshError, MeshOptions, Patch, PatchId, SurfaceFaces, SurfaceId,
 };
 pub use polygon::{Polygon, PolygonError, PLANARITY_TOLERANCE};
-pub use subdivide::estimate_patch_count;
+pub use subdivide::{estimate_patch_count, DEFAULT_GRADING_LEVELS};

@@ -2,6 +2,7 @@
 
 use glam::DVec3;
 
+use crate::imprint::{ImprintOptions, ImprintSummary};
 use crate::polygon::Polygon;
 
 /// Index of a patch: row `i` of the form-factor matrix, entry `i` of the solution.
@@ -60,6 +61,9 @@ pub struct MeshOptions {
     pub crease_angle_deg: f64,
     /// Upper bound on the patch count, checked on an estimate before any allocation.
     pub max_patches: usize,
+    /// Cut surfaces where others meet them, remove hidden parts and grade the mesh toward
+    /// contacts ([`crate::imprint`]); `None` meshes every surface as given.
+    pub imprint: Option<ImprintOptions>,
 }
 
 impl Default for MeshOptions {
@@ -68,6 +72,7 @@ impl Default for MeshOptions {
             max_edge: f64::INFINITY,
             crease_angle_deg: 30.0,
             max_patches: 2_000_000,
+            imprint: Some(ImprintOptions::default()),
         }
     }
 }
@@ -106,6 +111,8 @@ pub struct Mesh {
     vertex_patch_offsets: Vec<u32>,
     /// CSR column indices of the vertex-to-patch adjacency.
     vertex_patch_indices: Vec<u32>,
+    /// What imprinting did (contacts cut, hidden area, warnings); default when it did not run.
+    pub imprint: ImprintSummary,
 }
 
 impl Mesh {
@@ -138,6 +145,7 @@ impl Mesh {
             surface_patches,
             vertex_patch_offsets: counts,
             vertex_patch_indices: indices,
+            imprint: ImprintSummary::default(),
         }
     }
 

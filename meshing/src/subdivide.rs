@@ -28,9 +28,10 @@ use std::hash::{BuildHasherDefault, Hasher};
 
 use glam::DVec3;
 
-use crate::bisect::bisect;
+use crate::bisect::{bisect, bisect_where};
 use crate::crease::split_creases;
 use crate::grid::{segments, Layout};
+use crate::imprint::{imprint, CutSurface, ImprintSummary};
 use crate::mesh::{Mesh, MeshError, MeshOptions, Patch, SurfaceFaces, SurfaceId};
 use crate::pairing::pair_triangles;
 use crate::polygon::Polygon;
@@ -63,6 +64,76 @@ impl Hasher for FastHasher {
 /// A hash map with [`FastHasher`].
 pub(crate) type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<FastHasher>>;
 
+/// Default grading toward contact lines: elements next to a contact are refined down to
+/// `max_edge / 2^levels` (see [`graded_size`]).
+pub const DEFAULT_GRADING_LEVELS: u32 = 2;
+
+/// Relative slack of the size tests, so that lattice triangles of exactly the target size are
+/// not split by rounding.
+const SIZE_SLACK: f64 = 1e-9;
+
+/// The local element size next to contact lines: the distance `d` from the element to the
+/// nearest line, clamped to `[max_edge / 2^levels, max_edge]`. An element as large as its
+/// distance to the line makes a geometric grading of ratio 2: each layer away from the line is
+/// twice as wide as the one before (the graded meshes of the hp finite-element literature,
+/// Babuska & Guo 1986, with grading factor 1/2).
+pub(crate) fn graded_size(d: f64, max_edge: f64, levels: u32) -> f64 {
+    let h_min = max_edge / f64::from(1u32 << levels.min(20));
+    d.clamp(h_min, max_edge)
+}
+
+/// Distance from point `p` to segment `ab`.
+fn point_segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
+    let ab = b - a;
+    let l2 = ab.length_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    p.distance(a + ab * t)
+}
+
+/// Whether a triangle of a cut surface must be split: its longest edge exceeds `sqrt 2` times
+/// the local size or its second-longest the local size. A lattice square's two right
+/// triangles (legs `h`) pass, and pair into that square, so a cut surface's patches away from
+/// contacts are the `h` x `h` cells a structured grid would give. The local size is
+/// [`graded_size`] of the distance from the triangle to the nearest grading line, taken at its
+/// nearest corner (exact when the line does not cross the triangle, which imprinting ensures:
+/// contact lines are mesh edges).
+fn cut_needs_split(p: &[DVec3; 3], max_edge: f64, levels: u32, lines: &[(DVec3, DVec3)]) -> bool {
+    let mut l = [0usize, 1, 2].map(|k| p[k].distance_squared(p[(k + 1) % 3]));
+    l.sort_by(f64::total_cmp);
+    let size = if lines.is_empty() || levels == 0 {
+        max_edge
+    } else {
+        let d = lines
+            .iter()
+            .flat_map(|&(a, b)| p.iter().map(move |&q| point_segment_distance(q, a, b)))
+            .fold(f64::INFINITY, f64::min);
+        graded_size(d, max_edge, levels)
+    };
+    let s2 = size * size * (1.0 + SIZE_SLACK);
+    l[2] > 2.0 * s2 || l[1] > s2
+}
+
+/// Upper estimate of the patches of a cut surface: its triangles, the lattice cells they will
+/// be refined into, and the graded layers along its lines (`2^(levels+2)` triangles per
+/// `max_edge` of line, a bound on the geometric layers' sum).
+fn cut_estimate(cut: &CutSurface, h: f64, levels: u32) -> f64 {
+    let area: f64 = cut
+        .tris
+        .iter()
+        .map(|t| {
+            let p = t.map(|v| cut.verts[v as usize]);
+            0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+        })
+        .sum();
+    let line: f64 = cut.grading.iter().map(|g| g.0.distance(g.1)).sum();
+    let layers = f64::from(1u32 << (levels.min(20) + 2));
+    cut.tris.len() as f64 + 4.0 * area / (h * h) + layers * (line / h + cut.grading.len() as f64)
+}
+
 /// Patch and vertex indices are u32; crease copies can multiply vertices, so the budget is capped
 /// well below `u32::MAX`.
 const INDEX_LIMIT: u64 = (u32::MAX / 8) as u64;
@@ -76,6 +147,8 @@ enum Plan {
     Grid,
     /// Ear clipping and longest-edge bisection.
     Triangles,
+    /// The cut triangulation of imprinting, refined by graded longest-edge bisection.
+    Cut,
 }
 
 fn plan(surface: &SurfaceFaces, max_edge: f64) -> Plan {
@@ -109,7 +182,7 @@ fn face_estimate(f: &Polygon, plan: Plan, h: f64) -> f64 {
             let nv = segments(len(1, 2).max(len(0, 3)), h);
             nu as f64 * nv as f64
         }
-        Plan::Triangles => {
+        Plan::Triangles | Plan::Cut => {
             8.0 * f.area() / (h * h) + 4.0 * f.perimeter() / h + (f.vertices().len() - 2) as f64
         }
     }
@@ -217,11 +290,27 @@ pub(crate) fn mesh_surfaces(
         budget: budget as usize,
     };
 
-    let plans: Vec<Plan> = surfaces.iter().map(|s| plan(s, h)).collect();
+    let (cut_surfaces, summary) = match &options.imprint {
+        Some(o) => {
+            let imprinted = imprint(surfaces, o, h);
+            (imprinted.surfaces, imprinted.summary)
+        }
+        None => (vec![None; surfaces.len()], ImprintSummary::default()),
+    };
+    let levels = options.imprint.map_or(0, |o| o.grading_levels);
+    let plans: Vec<Plan> = surfaces
+        .iter()
+        .zip(&cut_surfaces)
+        .map(|(s, c)| if c.is_some() { Plan::Cut } else { plan(s, h) })
+        .collect();
     let estimates: Vec<u64> = surfaces
         .iter()
         .zip(&plans)
-        .map(|(s, &p)| to_count(s.faces.iter().map(|f| face_estimate(f, p, h)).sum()))
+        .zip(&cut_surfaces)
+        .map(|((s, &p), c)| match c {
+            Some(cut) => to_count(cut_estimate(cut, h, levels)),
+            None => to_count(s.faces.iter().map(|f| face_estimate(f, p, h)).sum()),
+        })
         .collect();
     let mut remaining = estimates.iter().fold(0u64, |a, &b| a.saturating_add(b));
     if remaining > budget {
@@ -237,7 +326,11 @@ pub(crate) fn mesh_surfaces(
         remaining -= estimates[si];
         verts.clear();
         cells.clear();
-        let ids = weld(surface, &mut verts);
+        let ids = if plans[si] == Plan::Cut {
+            Vec::new()
+        } else {
+            weld(surface, &mut verts)
+        };
         let mut plan = plans[si];
         let mut layout = None;
         if plan == Plan::Grid {
@@ -307,12 +400,31 @@ pub(crate) fn mesh_surfaces(
                 })?;
                 cells.extend(pair_triangles(&verts, &refined));
             }
+            Plan::Cut => {
+                let Some(cut) = &cut_surfaces[si] else {
+                    unreachable!("a cut plan has its cut surface")
+                };
+                verts.extend_from_slice(&cut.verts);
+                let limit = budget.saturating_sub(patches.len() as u64 + remaining);
+                let lines = &cut.grading;
+                let refined = bisect_where(&mut verts, cut.tris.clone(), limit, &|p| {
+                    cut_needs_split(p, h, levels, lines)
+                })
+                .map_err(|count| {
+                    over(
+                        (patches.len() as u64)
+                            .saturating_add(count)
+                            .saturating_add(remaining),
+                    )
+                })?;
+                cells.extend(pair_triangles(&verts, &refined));
+            }
         }
         let geometry: Vec<(f64, DVec3, DVec3)> = cells
             .iter()
             .map(|&(c, n)| patch_geometry(c.map(|v| verts[v as usize]), n))
             .collect();
-        if surface.faces.len() > 1 {
+        if surface.faces.len() > 1 || plan == Plan::Cut {
             let normals: Vec<DVec3> = geometry.iter().map(|g| g.2).collect();
             split_creases(&mut verts, &mut cells, &normals, cos_crease);
         }
@@ -340,7 +452,9 @@ pub(crate) fn mesh_surfaces(
         );
         surface_patches.push(first..patches.len() as u32);
     }
-    Ok(Mesh::new(vertices, patches, surface_patches))
+    let mut mesh = Mesh::new(vertices, patches, surface_patches);
+    mesh.imprint = summary;
+    Ok(mesh)
 }
 
 #[cfg(test)]
@@ -840,6 +954,7 @@ mod tests {
             max_edge: 1e-9,
             crease_angle_deg: 30.0,
             max_patches: 1_000_000,
+            imprint: None,
         };
         match mesh_surfaces(&s, &opts) {
             Err(MeshError::TooManyPatches {

@@ -20,6 +20,34 @@ fn v3(v: glam::DVec3) -> Value {
     json!([v.x, v.y, v.z])
 }
 
+/// The report's `mesh.imprint`: what imprinting cut, hid (per surface) and graded.
+fn imprint_json(scene: &Scene, m: &meshing::ImprintSummary) -> Value {
+    let name = |s: meshing::SurfaceId| {
+        scene
+            .surfaces
+            .get(s.0 as usize)
+            .map_or_else(String::new, |x| x.name.clone())
+    };
+    json!({
+        "enabled": m.enabled,
+        "tolerance": m.tolerance,
+        "contacts": m.contacts,
+        "cuts": m.cuts,
+        "cut_length": m.cut_length,
+        "cut_surfaces": m.cut_surfaces,
+        "graded_lines": m.graded_lines,
+        "graded_length": m.graded_length,
+        "grading_levels": m.grading_levels,
+        "hidden_area": m.hidden_area(),
+        "hidden": m.hidden.iter().map(|h| json!({
+            "surface": name(h.surface),
+            "area": h.area,
+            "reason": if h.covered { "covered" } else { "enclosed" },
+        })).collect::<Vec<_>>(),
+        "warnings": crate::pipeline::imprint_warnings(scene, m),
+    })
+}
+
 /// The report as a JSON value; `calculations` holds the values of the scene's calculation
 /// objects (empty when it has none), reported under the key `calculations`.
 pub fn report_json(
@@ -67,7 +95,8 @@ pub fn report_json(
         "units": {"length": "scene units", "radiosity": "W/m^2", "irradiance": "W/m^2", "emission": "W/m^2",
                   "power": "W (for scene units of metres; scene-unit^2 x W/m^2 otherwise)"},
         "mesh": {"patches": solved.mesh.patches.len(), "vertices": solved.mesh.vertices.len(),
-                 "max_edge": solved.max_edge, "surfaces": scene.surfaces.len()},
+                 "max_edge": solved.max_edge, "surfaces": scene.surfaces.len(),
+                 "imprint": imprint_json(scene, &solved.mesh.imprint)},
         "patches": patches,
         "form_factors": {
             "method": ff.method,

@@ -246,6 +246,9 @@ pub fn mesh_instance(inst: &Instance, crease_angle_deg: f64) -> Result<Mesh, mes
                 max_edge: inst.max_edge[s],
                 crease_angle_deg,
                 max_patches: crate::pipeline::DEFAULT_MAX_PATCHES,
+                // Each surface is meshed alone here (its own max_edge), so there is nothing
+                // to imprint; the analytic cases' surfaces meet edge to edge.
+                imprint: None,
             },
         )?;
         let offset = vertices.len() as u32;

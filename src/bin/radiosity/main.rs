@@ -106,6 +106,15 @@ struct SolveArgs {
     /// the rows shot most (0: three quarters of the budget left beside the solver).
     #[arg(long, default_value_t = 0)]
     row_cache: usize,
+    /// Mesh surfaces as given: no cuts along contacts, hidden parts kept, no grading (for
+    /// comparison; see the README's "Contacts").
+    #[arg(long)]
+    no_imprint: bool,
+    /// Grading toward contact lines: elements next to a contact are refined down to
+    /// max_edge / 2^LEVELS (0: cut, but no grading).
+    #[arg(long, default_value_t = meshing::DEFAULT_GRADING_LEVELS,
+          value_parser = clap::value_parser!(u32).range(0..=8))]
+    grading_levels: u32,
     /// Crease angle in degrees: per-vertex values are never averaged across sharper edges.
     #[arg(long, default_value_t = pipeline::DEFAULT_CREASE_DEG, allow_negative_numbers = true)]
     crease_deg: f64,
@@ -669,6 +678,10 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<Outcome> {
         sparse_threshold: args.ff.sparse_threshold,
         light_samples: args.light_samples,
         reconcile: args.ff.reconcile,
+        imprint: (!args.no_imprint).then_some(meshing::ImprintOptions {
+            grading_levels: args.grading_levels,
+            ..meshing::ImprintOptions::default()
+        }),
     };
     if args.light_samples == 0 {
         bail!("--light-samples must be at least 1");
@@ -696,7 +709,7 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<Outcome> {
     };
     let solved = pipeline::solve_scene(&scene, &options, &bars)
         .with_context(|| format!("solving scene '{}'", scene.name))?;
-    for w in pipeline::lint(&solved) {
+    for w in pipeline::lint(&scene, &solved) {
         eprintln!("warning: {w}");
         scene.warnings.push(w);
     }
@@ -880,6 +893,8 @@ fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {
         form_factor: params,
         memory_budget: args.ff.memory_budget,
         reconcile: args.ff.reconcile,
+        // View factors are of the surfaces as given (hidden parts included).
+        imprint: None,
         ..SolveOptions::default()
     };
     let bars = Bars {
@@ -1053,6 +1068,10 @@ fn print_summary(
         solved.mesh.patches.len(),
         solved.mesh.vertices.len(),
         solved.max_edge
+    );
+    println!(
+        "{}",
+        pipeline::imprint_line(scene, &solved.mesh.imprint, solved.max_edge)
     );
     let ff = &solved.form_factors;
     let entry_error = ff

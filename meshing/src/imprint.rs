@@ -1,0 +1,1293 @@
+//! Imprinting: surfaces cut where other surfaces meet them, and the parts no light reaches
+//! removed.
+//!
+//! A block standing on a floor meets it along the block's bottom edges. Unless the floor's mesh
+//! has those lines as edges, floor patches straddle them, half in the open and half under the
+//! block, and their single radiosity (and the vertex averages around them) leaks light across
+//! the contact ("patch leak"). Imprinting finds every contact before meshing and makes it an
+//! edge of the mesh on both sides, as commercial lighting programs cut receiving surfaces:
+//!
+//! 1. **Contacts.** For every pair of faces of different surfaces whose boxes overlap (a sweep
+//!    over x), the set where face B meets face A's plane (vertices within the tolerance of the
+//!    plane, and edge crossings; the intervals of the common line inside B) is clipped to face A.
+//!    What is left is a set of segments lying on both faces: a block's bottom edge on a floor, a
+//!    beam passing through a ceiling, two boxes interpenetrating. Coplanar faces with opposite
+//!    normals (a block's bottom face on the floor, back-to-back walls) cut each other along
+//!    their edges and cover each other where they overlap.
+//! 2. **Cuts.** Each face with a segment in its interior is triangulated anew: a constrained
+//!    Delaunay triangulation (spade, Shewchuk's predicates) of its boundary, its cut segments
+//!    (split where they cross) and a lattice of interior points at the mesh spacing. Points where
+//!    cuts end on an edge shared by two faces of one surface are shared, so the surface stays
+//!    conforming.
+//! 3. **Hidden parts.** The triangles between cuts form regions. A region is hidden when a
+//!    coplanar face with the opposite normal covers it, or when every one of
+//!    [`ENCLOSURE_RAYS`] rays from just in front of it meets the back of a face of the surfaces in
+//!    contact with its own: such a region sees only the inside of other surfaces, so under
+//!    one-sided surfaces no light can reach it (the floor under an open-bottomed block, a face
+//!    inside a closed solid it touches). Hidden regions are not meshed, so they are absent from
+//!    the solve, the outputs and the vertex averages; their area is reported per surface.
+//! 4. **Grading.** Contact segments that lie inside at least one of the two faces (a block's
+//!    bottom edge on the floor; not the edge where two walls of a room meet edge to edge) are
+//!    the lines the mesh is graded toward (see `subdivide`).
+//!
+//! | parameter | meaning | default |
+//! |---|---|---|
+//! | `tolerance` | distance treated as contact, relative to the scene's bounding-box diagonal | 1e-6 |
+//!
+//! Each face's own out-of-plane deviation (polygons are planar within 1e-4 of their diameter)
+//! is added to the tolerance when points are tested against its plane. Cut points are exact
+//! where the geometry allows: a vertex within the tolerance of a plane is projected onto it,
+//! an edge crossing is interpolated from the edge's endpoints in a canonical order (so both
+//! faces sharing the edge get the same bits), and segment ends within the tolerance of a
+//! face's vertex become that vertex. Everything is sequential and ordered, so the result is
+//! the same for any thread count. Surfaces with no contact at all are not classified (a surface
+//! floating inside a closed solid without touching it is meshed as given).
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use glam::{DVec2, DVec3};
+use spade::handles::FixedVertexHandle;
+use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
+
+use crate::mesh::{SurfaceFaces, SurfaceId};
+use crate::polygon::Polygon;
+
+/// Rays cast from a region to decide whether it is enclosed (all must meet a back face).
+pub const ENCLOSURE_RAYS: usize = 64;
+
+/// Default contact tolerance, relative to the scene's bounding-box diagonal.
+pub const DEFAULT_TOLERANCE: f64 = 1e-6;
+
+/// Parameters of imprinting (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImprintOptions {
+    /// Distance treated as contact, relative to the scene's bounding-box diagonal.
+    pub tolerance: f64,
+    /// Grading toward contact lines: the smallest element is `max_edge / 2^levels`; 0 = none.
+    pub grading_levels: u32,
+}
+
+impl Default for ImprintOptions {
+    fn default() -> Self {
+        ImprintOptions {
+            tolerance: DEFAULT_TOLERANCE,
+            grading_levels: crate::subdivide::DEFAULT_GRADING_LEVELS,
+        }
+    }
+}
+
+/// A surface part that no light can reach, removed from the mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HiddenPart {
+    /// The surface the part belongs to.
+    pub surface: SurfaceId,
+    /// Hidden area of the surface, scene units squared.
+    pub area: f64,
+    /// Why: covered by a coplanar face facing the other way, or enclosed by touching surfaces.
+    pub covered: bool,
+}
+
+/// Something imprinting could not resolve cleanly; never a leak made silently.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ImprintWarning {
+    /// Two surfaces touch at a point only; nothing was cut.
+    PointContact {
+        a: SurfaceId,
+        b: SurfaceId,
+        point: DVec3,
+    },
+    /// Two surfaces overlap coplanar and face the same way (a duplicated surface): both are
+    /// meshed, and both receive the same light.
+    CoplanarOverlap { a: SurfaceId, b: SurfaceId },
+    /// A cut left a region of this surface thinner than the tolerance.
+    Sliver {
+        surface: SurfaceId,
+        width: f64,
+        area: f64,
+    },
+}
+
+/// What imprinting did, for the scene lint line and the report.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImprintSummary {
+    /// Whether imprinting ran (`--no-imprint` turns it off).
+    pub enabled: bool,
+    /// Absolute contact tolerance used, scene units.
+    pub tolerance: f64,
+    /// Grading levels used (the smallest element is `max_edge / 2^levels`).
+    pub grading_levels: u32,
+    /// Pairs of surfaces that meet along a segment.
+    pub contacts: usize,
+    /// Contact segments cut into surface interiors.
+    pub cuts: usize,
+    /// Total length of those cut segments, scene units.
+    pub cut_length: f64,
+    /// Surfaces whose faces were cut or had parts removed.
+    pub cut_surfaces: usize,
+    /// Contact lines the mesh is graded toward (counted once per side), and their length.
+    pub graded_lines: usize,
+    /// Their total length, scene units.
+    pub graded_length: f64,
+    /// Hidden parts per surface (surfaces in order, one entry per surface and reason).
+    pub hidden: Vec<HiddenPart>,
+    /// Problems found.
+    pub warnings: Vec<ImprintWarning>,
+}
+
+impl ImprintSummary {
+    /// Total hidden area, scene units squared.
+    pub fn hidden_area(&self) -> f64 {
+        self.hidden.iter().map(|h| h.area).sum()
+    }
+}
+
+/// One surface after imprinting, when it changed: its visible triangles (counter-clockwise
+/// from the front, vertices welded across the surface's faces) and the contact segments its
+/// mesh is graded toward.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct CutSurface {
+    pub verts: Vec<DVec3>,
+    pub tris: Vec<[u32; 3]>,
+    pub grading: Vec<(DVec3, DVec3)>,
+}
+
+/// The result of [`imprint`]: per surface, `Some` when its mesh must start from the cut
+/// triangulation (cut, part hidden, or graded), else `None` (meshed as before).
+pub(crate) struct Imprinted {
+    pub surfaces: Vec<Option<CutSurface>>,
+    pub summary: ImprintSummary,
+}
+
+/// A face in its plane: frame `(o, u, v, n)` with `u` along the first edge, 2D vertices.
+struct Face {
+    surface: usize,
+    vertices: Vec<DVec3>,
+    pts: Vec<DVec2>,
+    o: DVec3,
+    u: DVec3,
+    v: DVec3,
+    n: DVec3,
+    /// Largest vertex distance from the plane through the centroid.
+    deviation: f64,
+    lo: DVec3,
+    hi: DVec3,
+}
+
+impl Face {
+    fn new(surface: usize, p: &Polygon) -> Face {
+        let vertices = p.vertices().to_vec();
+        let n = p.normal();
+        let o = p.centroid();
+        let e = vertices[1] - vertices[0];
+        let u = (e - n * e.dot(n)).normalize();
+        let v = n.cross(u);
+        let pts = vertices
+            .iter()
+            .map(|q| DVec2::new((*q - o).dot(u), (*q - o).dot(v)))
+            .collect();
+        let deviation = vertices
+            .iter()
+            .map(|q| (*q - o).dot(n).abs())
+            .fold(0.0, f64::max);
+        let (lo, hi) = vertices
+            .iter()
+            .fold((DVec3::MAX, DVec3::MIN), |(lo, hi), q| {
+                (lo.min(*q), hi.max(*q))
+            });
+        Face {
+            surface,
+            vertices,
+            pts,
+            o,
+            u,
+            v,
+            n,
+            deviation,
+            lo,
+            hi,
+        }
+    }
+
+    fn dist(&self, p: DVec3) -> f64 {
+        (p - self.o).dot(self.n)
+    }
+
+    fn to2(&self, p: DVec3) -> DVec2 {
+        let d = p - self.o;
+        DVec2::new(d.dot(self.u), d.dot(self.v))
+    }
+
+    fn to3(&self, q: DVec2) -> DVec3 {
+        self.o + self.u * q.x + self.v * q.y
+    }
+
+    fn edges(&self) -> impl Iterator<Item = (DVec2, DVec2)> + '_ {
+        let n = self.pts.len();
+        (0..n).map(move |k| (self.pts[k], self.pts[(k + 1) % n]))
+    }
+}
+
+/// Where a point lies against a polygon, with a tolerance on the boundary.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Side {
+    Inside,
+    On,
+    Outside,
+}
+
+fn segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
+    let ab = b - a;
+    let l2 = ab.length_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    p.distance(a + ab * t)
+}
+
+fn segment_distance3(p: DVec3, a: DVec3, b: DVec3) -> f64 {
+    let ab = b - a;
+    let l2 = ab.length_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    p.distance(a + ab * t)
+}
+
+/// Point in polygon by the crossing rule, `On` within `tol` of the boundary.
+fn classify(pts: &[DVec2], q: DVec2, tol: f64) -> Side {
+    let n = pts.len();
+    let mut inside = false;
+    for k in 0..n {
+        let (a, b) = (pts[k], pts[(k + 1) % n]);
+        if segment_distance(q, a, b) <= tol {
+            return Side::On;
+        }
+        if (a.y > q.y) != (b.y > q.y) {
+            let x = a.x + (q.y - a.y) * (b.x - a.x) / (b.y - a.y);
+            if x > q.x {
+                inside = !inside;
+            }
+        }
+    }
+    if inside {
+        Side::Inside
+    } else {
+        Side::Outside
+    }
+}
+
+/// Lexicographic order of points, for canonical edge orientation.
+fn lex_less(a: DVec3, b: DVec3) -> bool {
+    a.to_array() < b.to_array()
+}
+
+/// The part of face `b` lying in face `a`'s plane, as segments (and isolated points as
+/// zero-length segments), with points on `a`'s plane. `tol_a` is `a`'s plane tolerance.
+fn plane_section(b: &Face, a: &Face, tol_a: f64, tol: f64) -> Vec<(DVec3, DVec3)> {
+    let d: Vec<f64> = b.vertices.iter().map(|p| a.dist(*p)).collect();
+    let on: Vec<bool> = d.iter().map(|x| x.abs() <= tol_a).collect();
+    if !on.iter().any(|&z| z) && (d.iter().all(|&x| x > 0.0) || d.iter().all(|&x| x < 0.0)) {
+        return Vec::new();
+    }
+    let line = a.n.cross(b.n);
+    if line.length() < 1e-12 {
+        return Vec::new();
+    }
+    let line = line.normalize();
+    let n = b.vertices.len();
+    let mut points: Vec<DVec3> = Vec::new();
+    for k in 0..n {
+        if on[k] {
+            points.push(b.vertices[k] - a.n * d[k]);
+        }
+        let j = (k + 1) % n;
+        if !on[k] && !on[j] && (d[k] > 0.0) != (d[j] > 0.0) {
+            let (p, q, dp, dq) = if lex_less(b.vertices[k], b.vertices[j]) {
+                (b.vertices[k], b.vertices[j], d[k], d[j])
+            } else {
+                (b.vertices[j], b.vertices[k], d[j], d[k])
+            };
+            let x = p + (q - p) * (dp / (dp - dq));
+            points.push(x - a.n * a.dist(x));
+        }
+    }
+    points.sort_by(|p, q| p.dot(line).total_cmp(&q.dot(line)));
+    points.dedup_by(|p, q| p.distance(*q) <= tol);
+    if points.len() == 1 {
+        return vec![(points[0], points[0])];
+    }
+    let mut out: Vec<(DVec3, DVec3)> = Vec::new();
+    for w in points.windows(2) {
+        let m = (w[0] + w[1]) * 0.5;
+        let m = m - b.n * b.dist(m);
+        if classify(&b.pts, b.to2(m), tol + b.deviation) != Side::Outside {
+            match out.last_mut() {
+                Some(last) if last.1 == w[0] => last.1 = w[1],
+                _ => out.push((w[0], w[1])),
+            }
+        }
+    }
+    out
+}
+
+/// The parts of segment `s` (in `a`'s plane) inside or on face `a`, ends snapped to `a`'s
+/// vertices within `tol`.
+fn clip_to_face(s: (DVec3, DVec3), a: &Face, tol: f64) -> Vec<(DVec3, DVec3)> {
+    let (p, q) = s;
+    let len = p.distance(q);
+    let (p2, q2) = (a.to2(p), a.to2(q));
+    if len <= tol {
+        return if classify(&a.pts, p2, tol) != Side::Outside {
+            vec![(snap_to_vertex(p, a, tol), snap_to_vertex(p, a, tol))]
+        } else {
+            Vec::new()
+        };
+    }
+    let dir = q2 - p2;
+    let l2 = dir.length_squared();
+    let mut ts = vec![0.0, 1.0];
+    for (e0, e1) in a.edges() {
+        // Vertices of `a` near the segment split it there.
+        for x in [e0, e1] {
+            if segment_distance(x, p2, q2) <= tol {
+                ts.push(((x - p2).dot(dir) / l2).clamp(0.0, 1.0));
+            }
+        }
+        let e = e1 - e0;
+        let den = dir.perp_dot(e);
+        if den.abs() > 1e-14 * dir.length() * e.length() {
+            let t = (e0 - p2).perp_dot(e) / den;
+            let s = (e0 - p2).perp_dot(dir) / den;
+            if (0.0..=1.0).contains(&t) && (-1e-12..=1.0 + 1e-12).contains(&s) {
+                ts.push(t);
+            }
+        }
+    }
+    ts.sort_by(f64::total_cmp);
+    ts.dedup_by(|x, y| (*x - *y).abs() * len <= tol);
+    let at = |t: f64| -> DVec3 {
+        if t == 0.0 {
+            p
+        } else if t == 1.0 {
+            q
+        } else {
+            p + (q - p) * t
+        }
+    };
+    let mut out: Vec<(DVec3, DVec3)> = Vec::new();
+    for w in ts.windows(2) {
+        let m = p2 + dir * (0.5 * (w[0] + w[1]));
+        if classify(&a.pts, m, tol) != Side::Outside {
+            let (x, y) = (
+                snap_to_vertex(at(w[0]), a, tol),
+                snap_to_vertex(at(w[1]), a, tol),
+            );
+            match out.last_mut() {
+                Some(last) if last.1 == x => last.1 = y,
+                _ => out.push((x, y)),
+            }
+        }
+    }
+    out
+}
+
+fn snap_to_vertex(p: DVec3, a: &Face, tol: f64) -> DVec3 {
+    a.vertices
+        .iter()
+        .copied()
+        .find(|v| v.distance(p) <= tol)
+        .unwrap_or(p)
+}
+
+/// Whether segment `s` lies along the boundary of face `f` (both ends and the middle within
+/// `tol` of one edge).
+fn on_boundary(s: (DVec3, DVec3), f: &Face, tol: f64) -> bool {
+    let n = f.vertices.len();
+    let m = (s.0 + s.1) * 0.5;
+    (0..n).any(|k| {
+        let (a, b) = (f.vertices[k], f.vertices[(k + 1) % n]);
+        [s.0, s.1, m]
+            .iter()
+            .all(|x| segment_distance3(*x, a, b) <= tol)
+    })
+}
+
+/// Whether two coplanar faces overlap in more than their boundaries (some point strictly
+/// inside both: a vertex of one inside the other, or edges properly crossing).
+fn coplanar_overlap(a: &Face, b: &Face, tol: f64) -> bool {
+    let bin = b.pts.iter().map(|p| b.to3(*p)).collect::<Vec<_>>();
+    if bin
+        .iter()
+        .any(|p| classify(&a.pts, a.to2(*p), tol) == Side::Inside)
+    {
+        return true;
+    }
+    if a.vertices
+        .iter()
+        .any(|p| classify(&b.pts, b.to2(*p), tol) == Side::Inside)
+    {
+        return true;
+    }
+    // Edge midpoints cover two congruent faces and crossings without interior vertices.
+    let n = a.vertices.len();
+    (0..n).any(|k| {
+        let m = (a.vertices[k] + a.vertices[(k + 1) % n]) * 0.5;
+        let c = (m + a.o) * 0.5;
+        classify(&b.pts, b.to2(c), tol) == Side::Inside
+    })
+}
+
+/// What face `i` learned from its partners.
+#[derive(Default)]
+struct FaceContacts {
+    /// Segments on the face (cut or boundary), with whether the mesh grades toward them.
+    segments: Vec<((DVec3, DVec3), bool)>,
+    /// Coplanar faces with the opposite normal touching this one.
+    covers: Vec<usize>,
+}
+
+/// Fixed directions over the unit hemisphere about +z, uniform in solid angle (a Fibonacci
+/// spiral), for the enclosure test.
+fn hemisphere_directions() -> Vec<DVec3> {
+    let golden = std::f64::consts::PI * (3.0 - 5.0f64.sqrt());
+    (0..ENCLOSURE_RAYS)
+        .map(|k| {
+            let z = 1.0 - (k as f64 + 0.5) / ENCLOSURE_RAYS as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = golden * k as f64;
+            DVec3::new(r * phi.cos(), r * phi.sin(), z)
+        })
+        .collect()
+}
+
+/// Imprints every surface (see the module doc). `max_edge` sets the interior lattice spacing
+/// of re-triangulated faces.
+pub(crate) fn imprint(
+    surfaces: &[SurfaceFaces],
+    options: &ImprintOptions,
+    max_edge: f64,
+) -> Imprinted {
+    let faces: Vec<Face> = surfaces
+        .iter()
+        .enumerate()
+        .flat_map(|(s, sf)| sf.faces.iter().map(move |p| Face::new(s, p)))
+        .collect();
+    let (lo, hi) = faces.iter().fold((DVec3::MAX, DVec3::MIN), |(lo, hi), f| {
+        (lo.min(f.lo), hi.max(f.hi))
+    });
+    let diagonal = if faces.is_empty() {
+        0.0
+    } else {
+        (hi - lo).length()
+    };
+    let tol = options.tolerance * diagonal;
+    let mut summary = ImprintSummary {
+        enabled: true,
+        tolerance: tol,
+        grading_levels: options.grading_levels,
+        ..ImprintSummary::default()
+    };
+    let mut contacts: Vec<FaceContacts> = faces.iter().map(|_| FaceContacts::default()).collect();
+    // Surface pairs in contact along a segment, and point-only contacts.
+    let mut touching: BTreeSet<(usize, usize)> = BTreeSet::new();
+    let mut points: BTreeMap<(usize, usize), DVec3> = BTreeMap::new();
+    let mut overlaps: BTreeSet<(usize, usize)> = BTreeSet::new();
+
+    // Sweep over x for the candidate pairs.
+    let mut order: Vec<usize> = (0..faces.len()).collect();
+    order.sort_by(|&i, &j| faces[i].lo.x.total_cmp(&faces[j].lo.x).then(i.cmp(&j)));
+    let pad = DVec3::splat(tol);
+    for (k, &i) in order.iter().enumerate() {
+        let a = &faces[i];
+        for &j in &order[k + 1..] {
+            let b = &faces[j];
+            if b.lo.x > a.hi.x + tol {
+                break;
+            }
+            if a.surface == b.surface
+                || (b.lo - pad).cmpgt(a.hi).any()
+                || (a.lo - pad).cmpgt(b.hi).any()
+            {
+                continue;
+            }
+            let (i, j) = (i.min(j), i.max(j));
+            let (a, b) = (&faces[i], &faces[j]);
+            let (sa, sb) = (a.surface.min(b.surface), a.surface.max(b.surface));
+            let tol_a = tol + a.deviation;
+            let tol_b = tol + b.deviation;
+            let coplanar = b.vertices.iter().all(|p| a.dist(*p).abs() <= tol_a)
+                && a.vertices.iter().all(|p| b.dist(*p).abs() <= tol_b);
+            if coplanar {
+                if !coplanar_overlap(a, b, tol) {
+                    continue;
+                }
+                if a.n.dot(b.n) > 0.0 {
+                    overlaps.insert((sa, sb));
+                    continue;
+                }
+                touching.insert((sa, sb));
+                contacts[i].covers.push(j);
+                contacts[j].covers.push(i);
+                for (from, to) in [(j, i), (i, j)] {
+                    let (f, t) = (&faces[from], &faces[to]);
+                    let n = f.vertices.len();
+                    for e in 0..n {
+                        let s = (
+                            f.vertices[e] - t.n * t.dist(f.vertices[e]),
+                            f.vertices[(e + 1) % n] - t.n * t.dist(f.vertices[(e + 1) % n]),
+                        );
+                        for c in clip_to_face(s, t, tol) {
+                            if c.0.distance(c.1) > tol {
+                                contacts[to].segments.push((c, false));
+                            }
+                        }
+                    }
+                }
+                continue;
+            }
+            // The part of b in a's plane, clipped to a: the contact set.
+            let mut found: Vec<(DVec3, DVec3)> = Vec::new();
+            for s in plane_section(b, a, tol_a, tol) {
+                found.extend(clip_to_face(s, a, tol));
+            }
+            // It must also lie on b (it does up to the tolerance, by construction): keep the
+            // parts whose middle is on b.
+            found.retain(|s| {
+                let m = (s.0 + s.1) * 0.5;
+                b.dist(m).abs() <= tol_b && classify(&b.pts, b.to2(m), tol_b) != Side::Outside
+            });
+            for s in found {
+                if s.0.distance(s.1) <= tol {
+                    points.entry((sa, sb)).or_insert(s.0);
+                    continue;
+                }
+                touching.insert((sa, sb));
+                let graded = !(on_boundary(s, a, tol_a) && on_boundary(s, b, tol_b));
+                contacts[i].segments.push((s, graded));
+                contacts[j].segments.push((s, graded));
+            }
+        }
+    }
+    summary.contacts = touching.len();
+    for (&(a, b), &point) in &points {
+        if !touching.contains(&(a, b)) {
+            summary.warnings.push(ImprintWarning::PointContact {
+                a: SurfaceId(a as u32),
+                b: SurfaceId(b as u32),
+                point,
+            });
+        }
+    }
+    for &(a, b) in &overlaps {
+        summary.warnings.push(ImprintWarning::CoplanarOverlap {
+            a: SurfaceId(a as u32),
+            b: SurfaceId(b as u32),
+        });
+    }
+
+    // Partner faces of each surface: its own faces and those of every surface it touches.
+    let mut partners: Vec<Vec<usize>> = vec![Vec::new(); surfaces.len()];
+    let mut first_face = vec![0usize; surfaces.len() + 1];
+    for (s, sf) in surfaces.iter().enumerate() {
+        first_face[s + 1] = first_face[s] + sf.faces.len();
+    }
+    for (s, list) in partners.iter_mut().enumerate() {
+        let mut others: Vec<usize> = vec![s];
+        for &(a, b) in &touching {
+            if a == s {
+                others.push(b);
+            } else if b == s {
+                others.push(a);
+            }
+        }
+        for o in others {
+            list.extend(first_face[o]..first_face[o + 1]);
+        }
+    }
+    let directions = hemisphere_directions();
+    let spacing = if max_edge.is_finite() {
+        max_edge
+    } else {
+        f64::INFINITY
+    };
+
+    let mut out: Vec<Option<CutSurface>> = Vec::with_capacity(surfaces.len());
+    for (s, _) in surfaces.iter().enumerate() {
+        let range = first_face[s]..first_face[s + 1];
+        let involved = range
+            .clone()
+            .any(|f| !contacts[f].segments.is_empty() || !contacts[f].covers.is_empty())
+            || touching.iter().any(|&(a, b)| a == s || b == s);
+        if !involved {
+            out.push(None);
+            continue;
+        }
+        let cut = SurfaceCut {
+            faces: &faces,
+            contacts: &contacts,
+            range,
+            partners: &partners[s],
+            directions: &directions,
+            tol,
+            spacing,
+            graded: options.grading_levels > 0,
+        };
+        let result = cut.run();
+        let changed = result.changed;
+        for (covered, area) in [
+            (true, result.hidden_covered),
+            (false, result.hidden_enclosed),
+        ] {
+            if area > 0.0 {
+                summary.hidden.push(HiddenPart {
+                    surface: SurfaceId(s as u32),
+                    area,
+                    covered,
+                });
+            }
+        }
+        for &(width, area) in &result.slivers {
+            summary.warnings.push(ImprintWarning::Sliver {
+                surface: SurfaceId(s as u32),
+                width,
+                area,
+            });
+        }
+        summary.cuts += result.cuts;
+        summary.cut_length += result.cut_length;
+        summary.graded_lines += result.surface.grading.len();
+        summary.graded_length += result
+            .surface
+            .grading
+            .iter()
+            .map(|g| g.0.distance(g.1))
+            .sum::<f64>();
+        if changed {
+            summary.cut_surfaces += usize::from(result.cuts > 0 || result.hidden_any());
+            out.push(Some(result.surface));
+        } else {
+            out.push(None);
+        }
+    }
+    Imprinted {
+        surfaces: out,
+        summary,
+    }
+}
+
+struct SurfaceCut<'a> {
+    faces: &'a [Face],
+    contacts: &'a [FaceContacts],
+    range: std::ops::Range<usize>,
+    partners: &'a [usize],
+    directions: &'a [DVec3],
+    tol: f64,
+    spacing: f64,
+    /// Whether the mesh is graded toward contacts (grading levels > 0).
+    graded: bool,
+}
+
+struct CutResult {
+    surface: CutSurface,
+    changed: bool,
+    cuts: usize,
+    cut_length: f64,
+    hidden_covered: f64,
+    hidden_enclosed: f64,
+    slivers: Vec<(f64, f64)>,
+}
+
+impl CutResult {
+    fn hidden_any(&self) -> bool {
+        self.hidden_covered > 0.0 || self.hidden_enclosed > 0.0
+    }
+}
+
+/// Key of a point by its bits (with -0.0 as 0.0).
+fn key(p: DVec3) -> [u64; 3] {
+    (p + DVec3::ZERO).to_array().map(f64::to_bits)
+}
+
+/// Uniform points strictly between `a` and `b` so that no piece is longer than `spacing`.
+fn split_points(a: DVec3, b: DVec3, spacing: f64) -> Vec<DVec3> {
+    let len = a.distance(b);
+    if !spacing.is_finite() || len <= spacing {
+        return Vec::new();
+    }
+    let n = (len / spacing).ceil() as usize;
+    (1..n)
+        .map(|k| a + (b - a) * (k as f64 / n as f64))
+        .collect()
+}
+
+impl SurfaceCut<'_> {
+    fn run(&self) -> CutResult {
+        let tol = self.tol;
+        // Per face: interior cut segments (ends snapped), boundary Steiner points.
+        // Steiner points on each undirected edge of the surface, keyed canonically.
+        let mut edge_points: BTreeMap<([u64; 3], [u64; 3]), Vec<f64>> = BTreeMap::new();
+        let mut face_cuts: Vec<Vec<(DVec3, DVec3)>> = Vec::new();
+        let mut grading: Vec<(DVec3, DVec3)> = Vec::new();
+        let mut cuts = 0usize;
+        let mut cut_length = 0.0;
+        for f in self.range.clone() {
+            let face = &self.faces[f];
+            let n = face.vertices.len();
+            let mut interior = Vec::new();
+            for &(seg, graded) in &self.contacts[f].segments {
+                if graded && !grading.iter().any(|g| same_segment(*g, seg, tol)) {
+                    grading.push(seg);
+                }
+                if on_boundary(seg, face, tol + face.deviation) {
+                    continue;
+                }
+                // Ends on an edge become Steiner points of that edge.
+                let mut ends = [seg.0, seg.1];
+                for end in &mut ends {
+                    if face.vertices.iter().any(|v| v.distance(*end) <= tol) {
+                        continue;
+                    }
+                    for k in 0..n {
+                        let (a, b) = (face.vertices[k], face.vertices[(k + 1) % n]);
+                        if segment_distance3(*end, a, b) <= tol + face.deviation {
+                            let (c0, c1) = if lex_less(a, b) { (a, b) } else { (b, a) };
+                            let d = c1 - c0;
+                            let t = ((*end - c0).dot(d) / d.length_squared()).clamp(0.0, 1.0);
+                            edge_points.entry((key(c0), key(c1))).or_default().push(t);
+                            *end = c0 + d * t;
+                            break;
+                        }
+                    }
+                }
+                if !interior
+                    .iter()
+                    .any(|g| same_segment(*g, (ends[0], ends[1]), tol))
+                {
+                    interior.push((ends[0], ends[1]));
+                }
+            }
+            cuts += interior.len();
+            cut_length += interior.iter().map(|s| s.0.distance(s.1)).sum::<f64>();
+            face_cuts.push(interior);
+        }
+        // Merge Steiner parameters within the tolerance, canonically.
+        for (edge, ts) in edge_points.iter_mut() {
+            let c0 = DVec3::from_array(edge.0.map(f64::from_bits));
+            let c1 = DVec3::from_array(edge.1.map(f64::from_bits));
+            let len = c0.distance(c1);
+            ts.sort_by(f64::total_cmp);
+            ts.dedup_by(|x, y| (*x - *y).abs() * len <= tol);
+            ts.retain(|t| *t * len > tol && (1.0 - *t) * len > tol);
+        }
+        let edge_point = |a: DVec3, b: DVec3| -> Vec<DVec3> {
+            // Boundary points strictly between a and b, in order from a, canonical bits.
+            let flip = !lex_less(a, b);
+            let (c0, c1) = if flip { (b, a) } else { (a, b) };
+            let d = c1 - c0;
+            let mut ts = vec![0.0];
+            if let Some(list) = edge_points.get(&(key(c0), key(c1))) {
+                ts.extend(list.iter().copied());
+            }
+            ts.push(1.0);
+            let mut pts = Vec::new();
+            for w in ts.windows(2) {
+                let (p, q) = (c0 + d * w[0], c0 + d * w[1]);
+                let (p, q) = (
+                    if w[0] == 0.0 { c0 } else { p },
+                    if w[1] == 1.0 { c1 } else { q },
+                );
+                if w[0] > 0.0 {
+                    pts.push(p);
+                }
+                pts.extend(split_points(p, q, self.spacing));
+            }
+            if flip {
+                pts.reverse();
+            }
+            pts
+        };
+        // A cut end snapped onto an edge must equal the edge's merged Steiner point.
+        let snap_to_edge_point = |p: DVec3, face: &Face| -> DVec3 {
+            let n = face.vertices.len();
+            for k in 0..n {
+                let (a, b) = (face.vertices[k], face.vertices[(k + 1) % n]);
+                if segment_distance3(p, a, b) <= tol + face.deviation {
+                    if let Some(q) = edge_point(a, b).into_iter().find(|q| q.distance(p) <= tol) {
+                        return q;
+                    }
+                }
+            }
+            p
+        };
+
+        let any_cut = face_cuts.iter().any(|c| !c.is_empty());
+        let mut surface = CutSurface {
+            grading,
+            ..CutSurface::default()
+        };
+        let mut weld: BTreeMap<[u64; 3], u32> = BTreeMap::new();
+        let mut hidden_covered = 0.0;
+        let mut hidden_enclosed = 0.0;
+        let mut slivers = Vec::new();
+        for (fi, f) in self.range.clone().enumerate() {
+            let face = &self.faces[f];
+            let n = face.vertices.len();
+            let mut boundary: Vec<DVec3> = Vec::new();
+            for k in 0..n {
+                let (a, b) = (face.vertices[k], face.vertices[(k + 1) % n]);
+                boundary.push(a);
+                boundary.extend(edge_point(a, b));
+            }
+            let cutsegs: Vec<(DVec3, DVec3)> = face_cuts[fi]
+                .iter()
+                .map(|&(p, q)| (snap_to_edge_point(p, face), snap_to_edge_point(q, face)))
+                .filter(|(p, q)| p.distance(*q) > tol)
+                .collect();
+            let tri = FaceTriangulation::build(face, &boundary, &cutsegs, self.spacing, tol);
+            // Regions and their classification.
+            let regions = tri.regions();
+            for region in &regions {
+                let sample = region.sample;
+                let covered = self.contacts[f].covers.iter().any(|&c| {
+                    let other = &self.faces[c];
+                    classify(&other.pts, other.to2(sample), tol + other.deviation) == Side::Inside
+                });
+                let hidden = covered || self.enclosed(f, sample);
+                if hidden {
+                    if covered {
+                        hidden_covered += region.area;
+                    } else {
+                        hidden_enclosed += region.area;
+                    }
+                    continue;
+                }
+                if region.perimeter > 0.0 && 2.0 * region.area / region.perimeter < tol {
+                    slivers.push((2.0 * region.area / region.perimeter, region.area));
+                }
+                for &t in &region.triangles {
+                    let ids = tri.tris[t].map(|v| {
+                        let p = tri.verts[v];
+                        *weld.entry(key(p)).or_insert_with(|| {
+                            surface.verts.push(p);
+                            surface.verts.len() as u32 - 1
+                        })
+                    });
+                    surface.tris.push(ids);
+                }
+            }
+        }
+        let hidden_any = hidden_covered > 0.0 || hidden_enclosed > 0.0;
+        let changed = any_cut || hidden_any || (self.graded && !surface.grading.is_empty());
+        CutResult {
+            surface,
+            changed,
+            cuts,
+            cut_length,
+            hidden_covered,
+            hidden_enclosed,
+            slivers,
+        }
+    }
+
+    /// Whether every ray from just in front of `x` on face `f` meets the back of a partner face.
+    fn enclosed(&self, f: usize, x: DVec3) -> bool {
+        let face = &self.faces[f];
+        let origin = x + face.n * (16.0 * self.tol).max(1e-9 * face.o.length().max(1.0));
+        self.directions.iter().all(|d| {
+            let dir = face.u * d.x + face.v * d.y + face.n * d.z;
+            let mut best: Option<(f64, bool)> = None;
+            for &g in self.partners {
+                let other = &self.faces[g];
+                if g == f || other.n.dot(face.n) > 1.0 - 1e-12 && other.dist(x).abs() <= self.tol {
+                    continue;
+                }
+                let den = dir.dot(other.n);
+                if den.abs() < 1e-12 {
+                    continue;
+                }
+                let t = -other.dist(origin) / den;
+                if t <= 0.0 || best.is_some_and(|(bt, _)| bt <= t) {
+                    continue;
+                }
+                let hit = origin + dir * t;
+                if classify(&other.pts, other.to2(hit), self.tol + other.deviation) != Side::Outside
+                {
+                    best = Some((t, den > 0.0));
+                }
+            }
+            matches!(best, Some((_, true)))
+        })
+    }
+}
+
+fn same_segment(a: (DVec3, DVec3), b: (DVec3, DVec3), tol: f64) -> bool {
+    (a.0.distance(b.0) <= tol && a.1.distance(b.1) <= tol)
+        || (a.0.distance(b.1) <= tol && a.1.distance(b.0) <= tol)
+}
+
+/// A region of a face's triangulation bounded by constraint edges.
+struct Region {
+    triangles: Vec<usize>,
+    area: f64,
+    perimeter: f64,
+    /// A point well inside the region (centroid of its largest triangle), on the face.
+    sample: DVec3,
+}
+
+/// The constrained Delaunay triangulation of one face with its cuts, in 3D: the triangles
+/// inside the face's boundary loop, and which of their sides are constraint edges.
+struct FaceTriangulation {
+    verts: Vec<DVec3>,
+    tris: Vec<[usize; 3]>,
+    /// Per triangle and side (`k`: from corner `k` to `k + 1`): the neighbour across, if kept
+    /// and not across a constraint edge.
+    across: Vec<[Option<usize>; 3]>,
+    /// Per triangle and side: whether the side is a constraint edge (boundary or cut).
+    constrained: Vec<[bool; 3]>,
+}
+
+/// Undirected edge key of two vertex indices.
+fn edge_key(a: usize, b: usize) -> (usize, usize) {
+    (a.min(b), a.max(b))
+}
+
+/// A triangle is degenerate when its height over the longest edge is below this fraction of
+/// that edge: points that lie on one straight edge in 3D are not exactly collinear after
+/// projection, and the triangulation joins them by slivers of width ~1e-16 relative.
+const DEGENERATE_HEIGHT: f64 = 1e-9;
+
+impl FaceTriangulation {
+    fn build(
+        face: &Face,
+        boundary: &[DVec3],
+        cuts: &[(DVec3, DVec3)],
+        spacing: f64,
+        tol: f64,
+    ) -> FaceTriangulation {
+        let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> =
+            ConstrainedDelaunayTriangulation::new();
+        // 3D position of every vertex we insert, by handle index.
+        let mut pos: BTreeMap<usize, DVec3> = BTreeMap::new();
+        let mut insert = |cdt: &mut ConstrainedDelaunayTriangulation<Point2<f64>>,
+                          p: DVec3|
+         -> Option<FixedVertexHandle> {
+            let q = face.to2(p);
+            let h = cdt.insert(Point2::new(q.x, q.y)).ok()?;
+            pos.entry(h.index()).or_insert(p);
+            Some(h)
+        };
+        let mut constraint_pts: Vec<(DVec2, DVec2)> = Vec::new();
+        for k in 0..boundary.len() {
+            constraint_pts.push((
+                face.to2(boundary[k]),
+                face.to2(boundary[(k + 1) % boundary.len()]),
+            ));
+        }
+        constraint_pts.extend(cuts.iter().map(|&(p, q)| (face.to2(p), face.to2(q))));
+        // Interior lattice at the mesh spacing along the first edge, clear of every constraint
+        // by half a spacing.
+        if spacing.is_finite() {
+            let (lo, hi) = face
+                .pts
+                .iter()
+                .fold((DVec2::MAX, DVec2::MIN), |(lo, hi), p| {
+                    (lo.min(*p), hi.max(*p))
+                });
+            let (nx, ny) = (
+                ((hi.x - lo.x) / spacing).floor() as i64,
+                ((hi.y - lo.y) / spacing).floor() as i64,
+            );
+            if nx.saturating_mul(ny) < 50_000_000 {
+                // Spacings that divide the first edge and the extent across it evenly, so that
+                // a rectangle's lattice meets its boundary points (split as `split_points`
+                // does) in squares.
+                let origin = face.pts[0];
+                let even = |len: f64| len / (len / spacing).ceil().max(1.0);
+                let step = DVec2::new(even(face.pts[1].distance(face.pts[0])), even(hi.y - lo.y));
+                let (i0, j0) = (
+                    ((lo.x - origin.x) / step.x).floor() as i64,
+                    ((lo.y - origin.y) / step.y).floor() as i64,
+                );
+                let (nx, ny) = (
+                    ((hi.x - lo.x) / step.x).ceil() as i64,
+                    ((hi.y - lo.y) / step.y).ceil() as i64,
+                );
+                for j in j0..=j0 + ny + 1 {
+                    for i in i0..=i0 + nx + 1 {
+                        let q = origin + DVec2::new(i as f64 * step.x, j as f64 * step.y);
+                        if classify(&face.pts, q, tol) != Side::Inside
+                            || constraint_pts
+                                .iter()
+                                .any(|&(a, b)| segment_distance(q, a, b) < 0.5 * spacing)
+                        {
+                            continue;
+                        }
+                        insert(&mut cdt, face.to3(q));
+                    }
+                }
+            }
+        }
+        for &(p, q) in cuts {
+            let mut chain = vec![p];
+            chain.extend(split_points(p, q, spacing));
+            chain.push(q);
+            let hs: Vec<Option<FixedVertexHandle>> =
+                chain.iter().map(|x| insert(&mut cdt, *x)).collect();
+            for w in hs.windows(2) {
+                if let (Some(a), Some(b)) = (w[0], w[1]) {
+                    if a != b {
+                        cdt.add_constraint_and_split(a, b, |p| p);
+                    }
+                }
+            }
+        }
+        // The boundary loop last; its directed pieces have the face's inside on their left.
+        let handles: Vec<Option<FixedVertexHandle>> =
+            boundary.iter().map(|p| insert(&mut cdt, *p)).collect();
+        let m = handles.len();
+        let mut loop_edges: Vec<(usize, usize)> = Vec::new();
+        for k in 0..m {
+            if let (Some(a), Some(b)) = (handles[k], handles[(k + 1) % m]) {
+                if a != b {
+                    for e in cdt.add_constraint_and_split(a, b, |p| p) {
+                        let e = cdt.directed_edge(e);
+                        loop_edges.push((e.from().fix().index(), e.to().fix().index()));
+                    }
+                }
+            }
+        }
+        // Vertices: ours exactly, split points from their 2D position.
+        let verts: Vec<DVec3> = cdt
+            .vertices()
+            .map(|v| {
+                pos.get(&v.fix().index()).copied().unwrap_or_else(|| {
+                    let p = v.position();
+                    face.to3(DVec2::new(p.x, p.y))
+                })
+            })
+            .collect();
+        let constraints: BTreeSet<(usize, usize)> = cdt
+            .undirected_edges()
+            .filter(|e| e.is_constraint_edge())
+            .map(|e| {
+                let [a, b] = e.vertices();
+                edge_key(a.fix().index(), b.fix().index())
+            })
+            .collect();
+        let all: Vec<[usize; 3]> = cdt
+            .inner_faces()
+            .map(|f| f.vertices().map(|v| v.fix().index()))
+            .collect();
+        // Outside: the regions right of a loop edge, or touching the hull (no neighbour across
+        // a side that is not a constraint).
+        let directed: BTreeMap<(usize, usize), usize> = all
+            .iter()
+            .enumerate()
+            .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
+            .collect();
+        let (regions, region_of) = regions_of(&all, &constraints, &directed);
+        let mut outside = vec![false; regions];
+        for &(a, b) in &loop_edges {
+            if let Some(&t) = directed.get(&(b, a)) {
+                outside[region_of[t]] = true;
+            }
+        }
+        for (t, tri) in all.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                if !constraints.contains(&edge_key(a, b)) && !directed.contains_key(&(b, a)) {
+                    outside[region_of[t]] = true;
+                }
+            }
+        }
+        let mut tris: Vec<[usize; 3]> = all
+            .iter()
+            .enumerate()
+            .filter(|&(t, _)| !outside[region_of[t]])
+            .map(|(_, tri)| *tri)
+            .collect();
+        remove_slivers(&mut tris, &verts, &constraints);
+        let directed: BTreeMap<(usize, usize), usize> = tris
+            .iter()
+            .enumerate()
+            .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
+            .collect();
+        let mut across = vec![[None; 3]; tris.len()];
+        let mut constrained = vec![[false; 3]; tris.len()];
+        for (t, tri) in tris.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                constrained[t][k] = constraints.contains(&edge_key(a, b));
+                if !constrained[t][k] {
+                    across[t][k] = directed.get(&(b, a)).copied();
+                }
+            }
+        }
+        FaceTriangulation {
+            verts,
+            tris,
+            across,
+            constrained,
+        }
+    }
+
+    /// The regions: triangles connected across non-constraint edges, in order of their first
+    /// triangle.
+    fn regions(&self) -> Vec<Region> {
+        let mut region_of = vec![usize::MAX; self.tris.len()];
+        let mut regions = Vec::new();
+        for start in 0..self.tris.len() {
+            if region_of[start] != usize::MAX {
+                continue;
+            }
+            let id = regions.len();
+            let mut stack = vec![start];
+            region_of[start] = id;
+            let mut members = Vec::new();
+            while let Some(t) = stack.pop() {
+                members.push(t);
+                for o in self.across[t].iter().flatten() {
+                    if region_of[*o] == usize::MAX {
+                        region_of[*o] = id;
+                        stack.push(*o);
+                    }
+                }
+            }
+            members.sort_unstable();
+            regions.push(members);
+        }
+        regions
+            .into_iter()
+            .enumerate()
+            .map(|(id, triangles)| {
+                let mut area = 0.0;
+                let mut perimeter = 0.0;
+                let mut best = (f64::NEG_INFINITY, DVec3::ZERO);
+                for &t in &triangles {
+                    let p = self.tris[t].map(|v| self.verts[v]);
+                    let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+                    area += a;
+                    if a > best.0 {
+                        best = (a, (p[0] + p[1] + p[2]) / 3.0);
+                    }
+                    for k in 0..3 {
+                        let other = self.across[t][k];
+                        if self.constrained[t][k] || other.is_none_or(|o| region_of[o] != id) {
+                            perimeter += p[k].distance(p[(k + 1) % 3]);
+                        }
+                    }
+                }
+                Region {
+                    triangles,
+                    area,
+                    perimeter,
+                    sample: best.1,
+                }
+            })
+            .collect()
+    }
+}
+
+/// Regions of triangles connected across sides that are not constraints: their count and each
+/// triangle's region.
+fn regions_of(
+    tris: &[[usize; 3]],
+    constraints: &BTreeSet<(usize, usize)>,
+    directed: &BTreeMap<(usize, usize), usize>,
+) -> (usize, Vec<usize>) {
+    let mut region_of = vec![usize::MAX; tris.len()];
+    let mut count = 0;
+    for start in 0..tris.len() {
+        if region_of[start] != usize::MAX {
+            continue;
+        }
+        region_of[start] = count;
+        let mut stack = vec![start];
+        while let Some(t) = stack.pop() {
+            let tri = tris[t];
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                if constraints.contains(&edge_key(a, b)) {
+                    continue;
+                }
+                if let Some(&o) = directed.get(&(b, a)) {
+                    if region_of[o] == usize::MAX {
+                        region_of[o] = count;
+                        stack.push(o);
+                    }
+                }
+            }
+        }
+        count += 1;
+    }
+    (count, region_of)
+}
+
+/// Removes degenerate triangles (see [`DEGENERATE_HEIGHT`]) by flipping their longest side
+/// with the neighbour across it, when that side is not a constraint: `(a, b, c)` with `c`
+/// almost on `ab` and its neighbour `(b, a, d)` become `(a, d, c)` and `(d, b, c)`. The vertex
+/// `c` stays, so an edge shared with another face keeps its points.
+fn remove_slivers(
+    tris: &mut [[usize; 3]],
+    verts: &[DVec3],
+    constraints: &BTreeSet<(usize, usize)>,
+) {
+    let degenerate = |tri: &[usize; 3]| -> Option<usize> {
+        let p = tri.map(|v| verts[v]);
+        let (k, l2) = (0..3)
+            .map(|k| (k, p[k].distance_squared(p[(k + 1) % 3])))
+            .fold((0, 0.0), |best, x| if x.1 > best.1 { x } else { best });
+        let twice_area = (p[1] - p[0]).cross(p[2] - p[0]).length();
+        (twice_area <= DEGENERATE_HEIGHT * l2).then_some(k)
+    };
+    for _round in 0..4 {
+        let mut directed: BTreeMap<(usize, usize), usize> = tris
+            .iter()
+            .enumerate()
+            .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
+            .collect();
+        let mut flipped = false;
+        for t in 0..tris.len() {
+            let Some(k) = degenerate(&tris[t]) else {
+                continue;
+            };
+            let (a, b, c) = (tris[t][k], tris[t][(k + 1) % 3], tris[t][(k + 2) % 3]);
+            if constraints.contains(&edge_key(a, b)) {
+                continue;
+            }
+            let Some(&o) = directed.get(&(b, a)) else {
+                continue;
+            };
+            let Some(d) = tris[o].iter().copied().find(|&v| v != a && v != b) else {
+                continue;
+            };
+            // c must project inside ab for the flip to give two proper triangles.
+            let (pa, pb, pc) = (verts[a], verts[b], verts[c]);
+            let t_c = (pc - pa).dot(pb - pa) / pa.distance_squared(pb);
+            if !(0.0..=1.0).contains(&t_c) {
+                continue;
+            }
+            for (tri, idx) in [([a, d, c], t), ([d, b, c], o)] {
+                let old = tris[idx];
+                for j in 0..3 {
+                    directed.remove(&(old[j], old[(j + 1) % 3]));
+                }
+                tris[idx] = tri;
+            }
+            for idx in [t, o] {
+                let tri = tris[idx];
+                for j in 0..3 {
+                    directed.insert((tri[j], tri[(j + 1) % 3]), idx);
+                }
+            }
+            flipped = true;
+        }
+        if !flipped {
+            break;
+        }
+    }
+}
