@@ -845,7 +845,8 @@ pub fn imprint_warnings(scene: &Scene, summary: &meshing::ImprintSummary) -> Vec
         .iter()
         .map(|w| match w {
             W::PointContact { a, b, point } => format!(
-                "surfaces '{}' and '{}' touch only at a point ({:.6}, {:.6}, {:.6}): nothing                  was cut there",
+                "surfaces '{}' and '{}' touch only at a point ({:.6}, {:.6}, {:.6}): nothing \
+                 to cut there (the mesh is graded toward the point)",
                 surface_name(scene, *a),
                 surface_name(scene, *b),
                 point.x,
@@ -853,7 +854,8 @@ pub fn imprint_warnings(scene: &Scene, summary: &meshing::ImprintSummary) -> Vec
                 point.z
             ),
             W::CoplanarOverlap { a, b } => format!(
-                "surfaces '{}' and '{}' overlap coplanar and face the same way (a duplicated                  surface?): both are meshed and both receive the same light",
+                "surfaces '{}' and '{}' overlap coplanar and face the same way (a duplicated \
+                 surface?): both are meshed and both receive the same light",
                 surface_name(scene, *a),
                 surface_name(scene, *b)
             ),
@@ -862,7 +864,8 @@ pub fn imprint_warnings(scene: &Scene, summary: &meshing::ImprintSummary) -> Vec
                 width,
                 area,
             } => format!(
-                "surface '{}': a contact cut leaves a sliver {width:.3e} wide (area {area:.3e}),                  thinner than the contact tolerance {:.3e}; move the surfaces together or apart",
+                "surface '{}': a contact cut leaves a sliver {width:.3e} wide (area {area:.3e}), \
+                 thinner than the contact tolerance {:.3e}; move the surfaces together or apart",
                 surface_name(scene, *surface),
                 summary.tolerance
             ),
@@ -878,7 +881,8 @@ pub fn imprint_warnings(scene: &Scene, summary: &meshing::ImprintSummary) -> Vec
             .is_some_and(|m| m.emission.iter().any(|&e| e > 0.0));
         if emits {
             said.push(format!(
-                "surface '{}' emits and {:.6} units^2 of it is hidden ({}): that light never                  leaves and is not in the solve",
+                "surface '{}' emits and {:.6} units^2 of it is hidden ({}): that light never \
+                 leaves and is not in the solve",
                 surface.name,
                 h.area,
                 if h.covered {

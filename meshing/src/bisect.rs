@@ -198,6 +198,19 @@ pub(crate) fn bisect_where(
     limit: u64,
     needs_split: &dyn Fn(&[DVec3; 3]) -> bool,
 ) -> Result<Vec<[u32; 3]>, u64> {
+    bisect_where_ids(verts, tris, limit, &|_, p| needs_split(p))
+}
+
+/// [`bisect_where`] with the triangle's vertex ids passed to the test as well.
+///
+/// # Errors
+/// The triangle count reached, as soon as it exceeds `limit`.
+pub(crate) fn bisect_where_ids(
+    verts: &mut Vec<DVec3>,
+    tris: Vec<[u32; 3]>,
+    limit: u64,
+    needs_split: &dyn Fn(&[u32; 3], &[DVec3; 3]) -> bool,
+) -> Result<Vec<[u32; 3]>, u64> {
     let n = tris.len();
     // Rings of the initial edges, from a map over undirected edges.
     let mut next = vec![[NONE; 3]; n];
@@ -228,7 +241,10 @@ pub(crate) fn bisect_where(
         ring: Vec::new(),
     };
     while let Some(t) = b.stack.pop() {
-        while needs_split(&b.tris[t as usize].map(|v| b.verts[v as usize])) {
+        while {
+            let tri = b.tris[t as usize];
+            needs_split(&tri, &tri.map(|v| b.verts[v as usize]))
+        } {
             b.refine(t);
             if b.tris.len() as u64 > limit {
                 return Err(b.tris.len() as u64);

@@ -562,7 +562,11 @@ pub(crate) fn imprint(
             });
             for s in found {
                 if s.0.distance(s.1) <= tol {
+                    // A point contact (a sphere's pole on a floor): graded toward on both.
                     points.entry((sa, sb)).or_insert(s.0);
+                    let p = (s.0, s.0);
+                    contacts[i].segments.push((p, true));
+                    contacts[j].segments.push((p, true));
                     continue;
                 }
                 touching.insert((sa, sb));
@@ -731,6 +735,7 @@ impl SurfaceCut<'_> {
         // Steiner points on each undirected edge of the surface, keyed canonically.
         let mut edge_points: BTreeMap<([u64; 3], [u64; 3]), Vec<f64>> = BTreeMap::new();
         let mut face_cuts: Vec<Vec<(DVec3, DVec3)>> = Vec::new();
+        let mut face_points: Vec<Vec<DVec3>> = Vec::new();
         let mut grading: Vec<(DVec3, DVec3)> = Vec::new();
         let mut cuts = 0usize;
         let mut cut_length = 0.0;
@@ -738,11 +743,22 @@ impl SurfaceCut<'_> {
             let face = &self.faces[f];
             let n = face.vertices.len();
             let mut interior = Vec::new();
+            let mut interior_points = Vec::new();
             for &(seg, graded) in &self.contacts[f].segments {
                 if graded && !grading.iter().any(|g| same_segment(*g, seg, tol)) {
                     grading.push(seg);
                 }
                 if on_boundary(seg, face, tol + face.deviation) {
+                    continue;
+                }
+                if seg.0.distance(seg.1) <= tol {
+                    // A point contact inside the face becomes a vertex of its mesh.
+                    if !interior_points
+                        .iter()
+                        .any(|q: &DVec3| q.distance(seg.0) <= tol)
+                    {
+                        interior_points.push(seg.0);
+                    }
                     continue;
                 }
                 // Ends on an edge become Steiner points of that edge.
@@ -773,6 +789,7 @@ impl SurfaceCut<'_> {
             cuts += interior.len();
             cut_length += interior.iter().map(|s| s.0.distance(s.1)).sum::<f64>();
             face_cuts.push(interior);
+            face_points.push(interior_points);
         }
         // Merge Steiner parameters within the tolerance, canonically.
         for (edge, ts) in edge_points.iter_mut() {
@@ -847,7 +864,14 @@ impl SurfaceCut<'_> {
                 .map(|&(p, q)| (snap_to_edge_point(p, face), snap_to_edge_point(q, face)))
                 .filter(|(p, q)| p.distance(*q) > tol)
                 .collect();
-            let tri = FaceTriangulation::build(face, &boundary, &cutsegs, self.spacing, tol);
+            let tri = FaceTriangulation::build(
+                face,
+                &boundary,
+                &cutsegs,
+                &face_points[fi],
+                self.spacing,
+                tol,
+            );
             // Regions and their classification.
             let regions = tri.regions();
             for region in &regions {
@@ -965,6 +989,7 @@ impl FaceTriangulation {
         face: &Face,
         boundary: &[DVec3],
         cuts: &[(DVec3, DVec3)],
+        points: &[DVec3],
         spacing: f64,
         tol: f64,
     ) -> FaceTriangulation {
@@ -988,6 +1013,7 @@ impl FaceTriangulation {
             ));
         }
         constraint_pts.extend(cuts.iter().map(|&(p, q)| (face.to2(p), face.to2(q))));
+        constraint_pts.extend(points.iter().map(|&p| (face.to2(p), face.to2(p))));
         // Interior lattice at the mesh spacing along the first edge, clear of every constraint
         // by half a spacing.
         if spacing.is_finite() {
@@ -1030,6 +1056,9 @@ impl FaceTriangulation {
                     }
                 }
             }
+        }
+        for &p in points {
+            insert(&mut cdt, p);
         }
         for &(p, q) in cuts {
             let mut chain = vec![p];
@@ -1289,5 +1318,350 @@ fn remove_slivers(
         if !flipped {
             break;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Mesh, MeshOptions};
+    use crate::mesh_surfaces;
+
+    fn poly(pts: &[DVec3]) -> Polygon {
+        Polygon::new(pts.to_vec()).unwrap()
+    }
+
+    fn v(x: f64, y: f64, z: f64) -> DVec3 {
+        DVec3::new(x, y, z)
+    }
+
+    /// An axis-aligned box `lo..hi` with outward normals; `bottom` includes the -y face.
+    fn boxed(lo: DVec3, hi: DVec3, bottom: bool) -> SurfaceFaces {
+        let c = |i: usize| {
+            v(
+                if i & 1 == 0 { lo.x } else { hi.x },
+                if i & 2 == 0 { lo.y } else { hi.y },
+                if i & 4 == 0 { lo.z } else { hi.z },
+            )
+        };
+        // Corner quads, counter-clockwise seen from outside.
+        let mut quads = vec![
+            [0, 4, 6, 2], // -x
+            [1, 3, 7, 5], // +x
+            [2, 6, 7, 3], // +y
+            [0, 2, 3, 1], // -z
+            [4, 5, 7, 6], // +z
+        ];
+        if bottom {
+            quads.push([0, 1, 5, 4]); // -y
+        }
+        SurfaceFaces {
+            faces: quads.iter().map(|q| poly(&q.map(c))).collect(),
+        }
+    }
+
+    /// A square floor `[0, s]^2` at height y, facing +y (or -y when `down`).
+    fn floor(s: f64, y: f64, down: bool) -> SurfaceFaces {
+        let mut pts = vec![v(0.0, y, 0.0), v(0.0, y, s), v(s, y, s), v(s, y, 0.0)];
+        if down {
+            pts.reverse();
+        }
+        SurfaceFaces {
+            faces: vec![poly(&pts)],
+        }
+    }
+
+    /// A box standing on the floor, rotated by `angle` about +y around `(cx, cz)`, half-size
+    /// `r`, height `h` (its faces as quads; the top, and the bottom when asked).
+    fn rotated_block(cx: f64, cz: f64, r: f64, h: f64, angle: f64, bottom: bool) -> SurfaceFaces {
+        let (s, c) = angle.sin_cos();
+        let corner = |k: usize, y: f64| {
+            let (x, z) = [(-r, -r), (r, -r), (r, r), (-r, r)][k];
+            v(cx + c * x - s * z, y, cz + s * x + c * z)
+        };
+        let mut faces = Vec::new();
+        for k in 0..4 {
+            let j = (k + 1) % 4;
+            // Outward: counter-clockwise seen from outside (corners go counter-clockwise
+            // about -y seen from above... check by the normal below).
+            let quad = [corner(k, 0.0), corner(k, h), corner(j, h), corner(j, 0.0)];
+            faces.push(quad.to_vec());
+        }
+        faces.push((0..4).rev().map(|k| corner(k, h)).collect());
+        if bottom {
+            faces.push((0..4).map(|k| corner(k, 0.0)).collect());
+        }
+        let center = v(cx, 0.5 * h, cz);
+        SurfaceFaces {
+            faces: faces
+                .into_iter()
+                .map(|mut f| {
+                    let p = Polygon::new(f.clone()).unwrap();
+                    if p.normal().dot(p.centroid() - center) < 0.0 {
+                        f.reverse();
+                    }
+                    poly(&f)
+                })
+                .collect(),
+        }
+    }
+
+    fn mesh(surfaces: &[SurfaceFaces], max_edge: f64) -> Mesh {
+        mesh_surfaces(
+            surfaces,
+            &MeshOptions {
+                max_edge,
+                ..MeshOptions::default()
+            },
+        )
+        .unwrap()
+    }
+
+    fn surface_area(m: &Mesh, s: usize) -> f64 {
+        let r = m.surface_patches[s].clone();
+        m.patches[r.start as usize..r.end as usize]
+            .iter()
+            .map(|p| p.area)
+            .sum()
+    }
+
+    /// Whether 2D point `p` (x, z) is strictly inside the rotated square footprint.
+    fn in_footprint(p: DVec3, cx: f64, cz: f64, r: f64, angle: f64, margin: f64) -> bool {
+        let (s, c) = angle.sin_cos();
+        let (dx, dz) = (p.x - cx, p.z - cz);
+        let (x, z) = (c * dx + s * dz, -s * dx + c * dz);
+        x.abs() < r - margin && z.abs() < r - margin
+    }
+
+    #[test]
+    fn a_block_on_a_floor_cuts_it_and_hides_its_footprint() {
+        for bottom in [false, true] {
+            let angle = 0.5;
+            let surfaces = [
+                floor(10.0, 0.0, false),
+                rotated_block(4.0, 5.0, 1.0, 2.0, angle, bottom),
+            ];
+            let m = mesh(&surfaces, 1.0);
+            let floor_area = surface_area(&m, 0);
+            assert!(
+                ((floor_area - 96.0) / 96.0).abs() < 1e-12,
+                "floor area {floor_area} (bottom {bottom})"
+            );
+            // No floor patch overlaps the footprint: every corner and centroid outside it.
+            let r = m.surface_patches[0].clone();
+            for p in &m.patches[r.start as usize..r.end as usize] {
+                for x in p
+                    .corners()
+                    .iter()
+                    .map(|&c| m.vertices[c as usize])
+                    .chain([p.centroid])
+                {
+                    assert!(!in_footprint(x, 4.0, 5.0, 1.0, angle, 1e-9), "{x} inside");
+                }
+            }
+            let hidden = &m.imprint.hidden;
+            let floor_hidden: f64 = hidden
+                .iter()
+                .filter(|h| h.surface.0 == 0)
+                .map(|h| h.area)
+                .sum();
+            assert!((floor_hidden - 4.0).abs() < 1e-12, "{hidden:?}");
+            let block_hidden: f64 = hidden
+                .iter()
+                .filter(|h| h.surface.0 == 1)
+                .map(|h| h.area)
+                .sum();
+            assert_eq!(block_hidden, if bottom { 4.0 } else { 0.0 }, "{hidden:?}");
+            // Closed bottom: covered; open bottom: enclosed.
+            assert!(hidden
+                .iter()
+                .filter(|h| h.surface.0 == 0)
+                .all(|h| h.covered == bottom));
+            let block_area = surface_area(&m, 1);
+            assert!((block_area - 20.0).abs() < 1e-9, "{block_area}");
+            assert_eq!(m.imprint.cuts, 4, "{:?}", m.imprint);
+            assert!((m.imprint.cut_length - 8.0).abs() < 1e-9);
+            assert!(m.imprint.warnings.is_empty(), "{:?}", m.imprint.warnings);
+            // Graded: the floor's patches next to the block are smaller than max_edge / 2.
+            let near = m.patches[r.start as usize..r.end as usize]
+                .iter()
+                .filter(|p| in_footprint(p.centroid, 4.0, 5.0, 1.1, angle, 0.0))
+                .map(|p| p.area)
+                .fold(0.0, f64::max);
+            assert!(near > 0.0 && near <= 0.25 * 0.25 + 1e-12, "{near}");
+        }
+    }
+
+    #[test]
+    fn without_imprinting_the_floor_is_meshed_as_given() {
+        let surfaces = [
+            floor(10.0, 0.0, false),
+            rotated_block(4.0, 5.0, 1.0, 2.0, 0.5, false),
+        ];
+        let m = mesh_surfaces(
+            &surfaces,
+            &MeshOptions {
+                max_edge: 1.0,
+                imprint: None,
+                ..MeshOptions::default()
+            },
+        )
+        .unwrap();
+        assert!((surface_area(&m, 0) - 100.0).abs() < 1e-9);
+        assert!(!m.imprint.enabled);
+    }
+
+    /// Every edge of surface `s`'s patches is shared by two patches unless it lies on the given
+    /// boundary lines: no T-junction inside the surface.
+    fn assert_conforming(m: &Mesh, s: usize, boundary: &[(DVec3, DVec3)]) {
+        let r = m.surface_patches[s].clone();
+        let mut count: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+        for p in &m.patches[r.start as usize..r.end as usize] {
+            let c = p.corners();
+            for k in 0..c.len() {
+                let (a, b) = (c[k], c[(k + 1) % c.len()]);
+                *count.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        for (&(a, b), &n) in &count {
+            let (pa, pb) = (m.vertices[a as usize], m.vertices[b as usize]);
+            let on_boundary = boundary.iter().any(|&(x, y)| {
+                segment_distance3(pa, x, y) < 1e-9 && segment_distance3(pb, x, y) < 1e-9
+            });
+            assert!(
+                n == 2 || (n == 1 && on_boundary),
+                "edge {pa} - {pb} is in {n} patches"
+            );
+        }
+    }
+
+    #[test]
+    fn a_cut_across_two_faces_of_one_surface_stays_conforming() {
+        // The floor as two triangles sharing the diagonal (0,0)-(10,10); the block straddles it.
+        let tri = |a: DVec3, b: DVec3, c: DVec3| poly(&[a, b, c]);
+        let (p0, p1, p2, p3) = (
+            v(0.0, 0.0, 0.0),
+            v(0.0, 0.0, 10.0),
+            v(10.0, 0.0, 10.0),
+            v(10.0, 0.0, 0.0),
+        );
+        let floor = SurfaceFaces {
+            faces: vec![tri(p0, p1, p2), tri(p0, p2, p3)],
+        };
+        let angle = 0.3;
+        let surfaces = [floor, rotated_block(5.0, 5.0, 1.5, 1.0, angle, false)];
+        let m = mesh(&surfaces, 1.0);
+        assert!(((surface_area(&m, 0) - 91.0) / 91.0).abs() < 1e-12);
+        let (s, c) = angle.sin_cos();
+        let fp: Vec<DVec3> = [(-1.5, -1.5), (1.5, -1.5), (1.5, 1.5), (-1.5, 1.5)]
+            .iter()
+            .map(|&(x, z)| v(5.0 + c * x - s * z, 0.0, 5.0 + s * x + c * z))
+            .collect();
+        let mut boundary = vec![(p0, p1), (p1, p2), (p2, p3), (p3, p0)];
+        boundary.extend((0..4).map(|k| (fp[k], fp[(k + 1) % 4])));
+        assert_conforming(&m, 0, &boundary);
+    }
+
+    #[test]
+    fn a_beam_through_a_plate_cuts_both_and_hides_what_is_inside() {
+        // A closed beam 1 x 1 x 4 through a horizontal plate at y = 2 (facing +y).
+        let plate = floor(6.0, 2.0, false);
+        let beam = boxed(v(2.0, 0.0, 2.0), v(3.0, 4.0, 3.0), true);
+        let m = mesh(&[plate, beam], 0.5);
+        // The plate loses the beam's cross-section (enclosed by the beam).
+        assert!(
+            (surface_area(&m, 0) - 35.0).abs() < 1e-9,
+            "{}",
+            surface_area(&m, 0)
+        );
+        // The beam is cut along the plate; nothing of it is hidden, and no beam patch
+        // straddles the plate's plane.
+        assert!((surface_area(&m, 1) - 18.0).abs() < 1e-9);
+        let r = m.surface_patches[1].clone();
+        for p in &m.patches[r.start as usize..r.end as usize] {
+            let ys: Vec<f64> = p
+                .corners()
+                .iter()
+                .map(|&c| m.vertices[c as usize].y)
+                .collect();
+            let above = ys.iter().all(|&y| y >= 2.0 - 1e-12);
+            let below = ys.iter().all(|&y| y <= 2.0 + 1e-12);
+            assert!(above || below, "a beam patch straddles the plate: {ys:?}");
+        }
+        assert_eq!(m.imprint.hidden.len(), 1, "{:?}", m.imprint.hidden);
+    }
+
+    #[test]
+    fn interpenetrating_boxes_hide_each_others_insides() {
+        let a = boxed(v(0.0, 0.0, 0.0), v(2.0, 2.0, 2.0), true);
+        let b = boxed(v(1.0, 0.5, 0.5), v(3.0, 1.5, 1.5), true);
+        let m = mesh(&[a, b], 0.25);
+        assert!(
+            (surface_area(&m, 0) - 23.0).abs() < 1e-9,
+            "{}",
+            surface_area(&m, 0)
+        );
+        assert!(
+            (surface_area(&m, 1) - 5.0).abs() < 1e-9,
+            "{}",
+            surface_area(&m, 1)
+        );
+        assert!(m.imprint.warnings.is_empty(), "{:?}", m.imprint.warnings);
+    }
+
+    #[test]
+    fn touching_at_a_point_and_duplicated_surfaces_are_warned_about() {
+        let diamond = SurfaceFaces {
+            faces: vec![poly(&[
+                v(5.0, 0.0, 5.0),
+                v(6.0, 1.0, 5.0),
+                v(5.0, 2.0, 5.0),
+                v(4.0, 1.0, 5.0),
+            ])],
+        };
+        let m = mesh(&[floor(10.0, 0.0, false), diamond], 1.0);
+        assert!(
+            matches!(
+                m.imprint.warnings.as_slice(),
+                [ImprintWarning::PointContact { a, b, point }]
+                    if a.0 == 0 && b.0 == 1 && point.distance(v(5.0, 0.0, 5.0)) < 1e-12
+            ),
+            "{:?}",
+            m.imprint.warnings
+        );
+        assert!((surface_area(&m, 0) - 100.0).abs() < 1e-9);
+
+        let m = mesh(&[floor(10.0, 0.0, false), floor(4.0, 0.0, false)], 1.0);
+        assert!(
+            matches!(
+                m.imprint.warnings.as_slice(),
+                [ImprintWarning::CoplanarOverlap { a, b }] if a.0 == 0 && b.0 == 1
+            ),
+            "{:?}",
+            m.imprint.warnings
+        );
+        // Back to back (a floor and a ceiling of the room below, touching): both covered.
+        let m = mesh(&[floor(10.0, 0.0, false), floor(4.0, 0.0, true)], 1.0);
+        assert!((surface_area(&m, 0) - 84.0).abs() < 1e-9);
+        assert_eq!(m.surface_patches[1].len(), 0);
+    }
+
+    #[test]
+    fn imprinting_is_deterministic() {
+        let surfaces = [
+            floor(10.0, 0.0, false),
+            rotated_block(4.0, 5.0, 1.0, 2.0, 0.5, false),
+            rotated_block(6.5, 5.5, 1.2, 1.0, -0.2, true),
+        ];
+        let a = mesh(&surfaces, 0.7);
+        let b = mesh(&surfaces, 0.7);
+        assert_eq!(a.vertices.len(), b.vertices.len());
+        assert!(a
+            .vertices
+            .iter()
+            .zip(&b.vertices)
+            .all(|(x, y)| x.to_array().map(f64::to_bits) == y.to_array().map(f64::to_bits)));
+        assert_eq!(a.patches, b.patches);
+        assert_eq!(a.imprint, b.imprint);
     }
 }

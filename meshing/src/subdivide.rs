@@ -28,7 +28,7 @@ use std::hash::{BuildHasherDefault, Hasher};
 
 use glam::DVec3;
 
-use crate::bisect::{bisect, bisect_where};
+use crate::bisect::{bisect, bisect_where_ids};
 use crate::crease::split_creases;
 use crate::grid::{segments, Layout};
 use crate::imprint::{imprint, CutSurface, ImprintSummary};
@@ -94,28 +94,48 @@ fn point_segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
     p.distance(a + ab * t)
 }
 
-/// Whether a triangle of a cut surface must be split: its longest edge exceeds `sqrt 2` times
-/// the local size or its second-longest the local size. A lattice square's two right
-/// triangles (legs `h`) pass, and pair into that square, so a cut surface's patches away from
-/// contacts are the `h` x `h` cells a structured grid would give. The local size is
-/// [`graded_size`] of the distance from the triangle to the nearest grading line, taken at its
-/// nearest corner (exact when the line does not cross the triangle, which imprinting ensures:
-/// contact lines are mesh edges).
-fn cut_needs_split(p: &[DVec3; 3], max_edge: f64, levels: u32, lines: &[(DVec3, DVec3)]) -> bool {
+/// The local element size of a cut surface's triangle: [`graded_size`] of its distance to the
+/// nearest grading line, taken at its nearest corner (exact when the line does not cross the
+/// triangle, which imprinting ensures: contact lines are mesh edges); `max_edge` without lines.
+///
+/// Cut surfaces are refined in two steps. First laxly ([`cut_needs_split`]): a triangle is split
+/// while its longest edge exceeds `sqrt 2` sizes or its second-longest one size, so a lattice
+/// square's two right triangles (legs `h`) pass and pair into that square, and a cut surface's
+/// patches away from contacts are the `h` x `h` cells a structured grid would give. Then every
+/// triangle left unpaired with an edge over its size is split again, until none is: every patch
+/// edge is within the local size, as for uncut surfaces.
+fn local_size(p: &[DVec3; 3], max_edge: f64, levels: u32, lines: &[(DVec3, DVec3)]) -> f64 {
+    if lines.is_empty() || levels == 0 {
+        return max_edge;
+    }
+    let d = lines
+        .iter()
+        .flat_map(|&(a, b)| p.iter().map(move |&q| point_segment_distance(q, a, b)))
+        .fold(f64::INFINITY, f64::min);
+    graded_size(d, max_edge, levels)
+}
+
+/// `size^2` with the slack of the size tests.
+fn sq(size: f64) -> f64 {
+    size * size * (1.0 + SIZE_SLACK)
+}
+
+fn longest_sq(p: &[DVec3; 3]) -> f64 {
+    (0..3)
+        .map(|k| p[k].distance_squared(p[(k + 1) % 3]))
+        .fold(0.0, f64::max)
+}
+
+/// The lax test of the module doc: longest edge over `sqrt 2` sizes or second-longest over one.
+fn cut_needs_split(p: &[DVec3; 3], size: f64) -> bool {
     let mut l = [0usize, 1, 2].map(|k| p[k].distance_squared(p[(k + 1) % 3]));
     l.sort_by(f64::total_cmp);
-    let size = if lines.is_empty() || levels == 0 {
-        max_edge
-    } else {
-        let d = lines
-            .iter()
-            .flat_map(|&(a, b)| p.iter().map(move |&q| point_segment_distance(q, a, b)))
-            .fold(f64::INFINITY, f64::min);
-        graded_size(d, max_edge, levels)
-    };
-    let s2 = size * size * (1.0 + SIZE_SLACK);
-    l[2] > 2.0 * s2 || l[1] > s2
+    l[2] > 2.0 * sq(size) || l[1] > sq(size)
 }
+
+/// Strict passes after the first (unpaired triangles over the size split again); each halves
+/// the offenders' edges, so a few suffice.
+const MAX_STRICT_PASSES: usize = 8;
 
 /// Upper estimate of the patches of a cut surface: its triangles, the lattice cells they will
 /// be refined into, and the graded layers along its lines (`2^(levels+2)` triangles per
@@ -407,17 +427,46 @@ pub(crate) fn mesh_surfaces(
                 verts.extend_from_slice(&cut.verts);
                 let limit = budget.saturating_sub(patches.len() as u64 + remaining);
                 let lines = &cut.grading;
-                let refined = bisect_where(&mut verts, cut.tris.clone(), limit, &|p| {
-                    cut_needs_split(p, h, levels, lines)
-                })
-                .map_err(|count| {
-                    over(
-                        (patches.len() as u64)
-                            .saturating_add(count)
-                            .saturating_add(remaining),
-                    )
-                })?;
-                cells.extend(pair_triangles(&verts, &refined));
+                let mut tris = cut.tris.clone();
+                // Triangles left unpaired with an edge over the local size are split in a
+                // further pass (strictly), until every patch edge is within the size.
+                let mut strict: std::collections::HashSet<[u32; 3]> = Default::default();
+                let sorted = |t: &[u32; 3]| {
+                    let mut k = *t;
+                    k.sort_unstable();
+                    k
+                };
+                for pass in 0.. {
+                    let strict_ref = &strict;
+                    tris = bisect_where_ids(&mut verts, tris, limit, &|t, p| {
+                        let size = local_size(p, h, levels, lines);
+                        cut_needs_split(p, size)
+                            || (strict_ref.contains(&sorted(t)) && longest_sq(p) > sq(size))
+                    })
+                    .map_err(|count| {
+                        over(
+                            (patches.len() as u64)
+                                .saturating_add(count)
+                                .saturating_add(remaining),
+                        )
+                    })?;
+                    let paired = pair_triangles(&verts, &tris);
+                    let bad: std::collections::HashSet<[u32; 3]> = paired
+                        .iter()
+                        .filter(|&&(c, n)| {
+                            n == 3 && {
+                                let p = [c[0], c[1], c[2]].map(|v| verts[v as usize]);
+                                longest_sq(&p) > sq(local_size(&p, h, levels, lines))
+                            }
+                        })
+                        .map(|&(c, _)| sorted(&[c[0], c[1], c[2]]))
+                        .collect();
+                    if bad.is_empty() || pass >= MAX_STRICT_PASSES {
+                        cells.extend(paired);
+                        break;
+                    }
+                    strict = bad;
+                }
             }
         }
         let geometry: Vec<(f64, DVec3, DVec3)> = cells
