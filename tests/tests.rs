@@ -37,3 +37,5 @@ mod study;
 mod architecture;
 // Calculation points and grids: values at the point, stated errors, CIE 171 cases, contract.
 mod calc;
+// Issue 11 measured: the floor next to the blocks against a path-traced reference, footprints.
+mod contacts;
