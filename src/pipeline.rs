@@ -124,6 +124,12 @@ pub enum PipelineError {
         scene: String,
         source: meshing::MeshError,
     },
+    #[error("meshing scene '{scene}', surface '{surface}': {source}")]
+    MeshSurface {
+        scene: String,
+        surface: String,
+        source: meshing::MeshError,
+    },
     #[error("scene '{scene}' has no patches to solve")]
     Empty { scene: String },
     #[error(
@@ -317,11 +323,20 @@ pub fn mesh_scene(scene: &Scene, options: &SolveOptions) -> Result<(Mesh, f64), 
         max_patches: options.max_patches,
         imprint: options.imprint,
     };
-    let mesh =
-        meshing::mesh_surfaces(&surfaces, &mesh_options).map_err(|source| PipelineError::Mesh {
+    let mesh = meshing::mesh_surfaces(&surfaces, &mesh_options).map_err(|source| match source {
+        meshing::MeshError::TooManyPieces { surface, .. } => PipelineError::MeshSurface {
+            scene: scene.name.clone(),
+            surface: scene
+                .surfaces
+                .get(surface as usize)
+                .map_or_else(|| format!("#{surface}"), |s| s.name.clone()),
+            source,
+        },
+        _ => PipelineError::Mesh {
             scene: scene.name.clone(),
             source,
-        })?;
+        },
+    })?;
     Ok((mesh, max_edge))
 }
 
@@ -826,10 +841,11 @@ pub fn imprint_line(scene: &Scene, summary: &meshing::ImprintSummary, max_edge: 
     }
     if summary.graded_lines > 0 && summary.grading_levels > 0 {
         line.push_str(&format!(
-            "; graded toward {} contact lines ({:.4} units) down to {:.4}",
+            "; graded toward {} contacts ({:.4} units of line) down to {:.4}, ratio {}",
             summary.graded_lines,
             summary.graded_length,
-            max_edge / f64::from(1u32 << summary.grading_levels.min(20))
+            max_edge / f64::from(1u32 << summary.grading_levels.min(20)),
+            summary.grading_ratio
         ));
     }
     line
@@ -852,6 +868,12 @@ pub fn imprint_warnings(scene: &Scene, summary: &meshing::ImprintSummary) -> Vec
                 point.x,
                 point.y,
                 point.z
+            ),
+            W::BackToBack { a, b } => format!(
+                "surfaces '{}' and '{}' lie back to back (coplanar, facing opposite ways) and \
+                 overlap: the overlap is hidden on both",
+                surface_name(scene, *a),
+                surface_name(scene, *b)
             ),
             W::CoplanarOverlap { a, b } => format!(
                 "surfaces '{}' and '{}' overlap coplanar and face the same way (a duplicated \

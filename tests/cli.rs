@@ -416,3 +416,103 @@ fn a_scene_without_light_or_version_is_said_to_be_so() {
     assert!(o.status.success(), "stderr: {stderr}");
     assert!(!stderr.contains("warning"), "{stderr}");
 }
+
+/// A crate standing on a floor: the floor is cut around it, the floor under it and the crate's
+/// bottom (its own surface) are hidden and reported, the summary says so, and `--no-imprint`
+/// meshes both as given.
+#[test]
+fn contacts_are_cut_and_hidden_parts_reported() {
+    let dir = common::tempdir();
+    let q = |p: [[f64; 3]; 4]| serde_json::to_string(&p).unwrap();
+    let (a, b) = (1.5, 2.5);
+    let json = format!(
+        r#"{{"version": 1, "name": "crate",
+  "materials": {{"white": {{"reflectance": [0.7, 0.7, 0.7]}},
+                "lamp": {{"reflectance": [0.0, 0.0, 0.0], "emission": [10.0, 10.0, 10.0]}}}},
+  "surfaces": [
+    {{"name": "floor", "material": "white", "polygon": {floor}}},
+    {{"name": "crate", "material": "white", "faces": [{top}, {nx}, {px}, {nz}, {pz}]}},
+    {{"name": "crate_bottom", "material": "white", "polygon": {bottom}}},
+    {{"name": "lamp", "material": "lamp", "polygon": {lamp}}}
+  ],
+  "meshing": {{"max_edge": 0.5}}}}"#,
+        floor = q([
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 4.0],
+            [4.0, 0.0, 4.0],
+            [4.0, 0.0, 0.0]
+        ]),
+        top = q([[a, 1.0, a], [a, 1.0, b], [b, 1.0, b], [b, 1.0, a]]),
+        nx = q([[a, 0.0, a], [a, 0.0, b], [a, 1.0, b], [a, 1.0, a]]),
+        px = q([[b, 0.0, a], [b, 1.0, a], [b, 1.0, b], [b, 0.0, b]]),
+        nz = q([[a, 0.0, a], [a, 1.0, a], [b, 1.0, a], [b, 0.0, a]]),
+        pz = q([[a, 0.0, b], [b, 0.0, b], [b, 1.0, b], [a, 1.0, b]]),
+        bottom = q([[a, 0.0, a], [b, 0.0, a], [b, 0.0, b], [a, 0.0, b]]),
+        lamp = q([
+            [1.5, 3.0, 1.5],
+            [2.5, 3.0, 1.5],
+            [2.5, 3.0, 2.5],
+            [1.5, 3.0, 2.5]
+        ]),
+    );
+    let scene = common::write(dir.path(), "crate.json", &json);
+    let run = |extra: &[&str]| {
+        let out = dir.path().join(format!("out{}", extra.len()));
+        let mut args = vec![
+            "solve",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--rays",
+            "64",
+        ];
+        args.extend_from_slice(extra);
+        let o = common::run_cli(&args);
+        let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+        let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "stderr: {stderr}");
+        let report: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(out.join("crate.report.json")).expect("the report"),
+        )
+        .expect("report JSON");
+        (stdout, stderr, report)
+    };
+    let (stdout, stderr, report) = run(&[]);
+    assert!(
+        stdout.contains("contacts: ") && stdout.contains("hidden") && stdout.contains("floor"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("'floor' and 'crate_bottom' lie back to back"),
+        "{stderr}"
+    );
+    let imprint = &report["mesh"]["imprint"];
+    assert_eq!(imprint["enabled"], true);
+    let hidden = imprint["hidden"].as_array().expect("hidden parts");
+    let area_of = |name: &str| -> f64 {
+        hidden
+            .iter()
+            .filter(|h| h["surface"] == name)
+            .map(|h| h["area"].as_f64().unwrap())
+            .sum()
+    };
+    assert!((area_of("floor") - 1.0).abs() < 1e-9, "{hidden:?}");
+    assert!((area_of("crate_bottom") - 1.0).abs() < 1e-9, "{hidden:?}");
+    assert!((imprint["hidden_area"].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    // No patch of the crate's bottom is solved or exported.
+    let patches = report["patches"].as_array().expect("patches");
+    assert!(patches.iter().all(|p| p["surface"] != "crate_bottom"));
+    let floor_area: f64 = patches
+        .iter()
+        .filter(|p| p["surface"] == "floor")
+        .map(|p| p["area"].as_f64().unwrap())
+        .sum();
+    assert!((floor_area - 15.0).abs() < 1e-9, "{floor_area}");
+
+    let (stdout, _, report) = run(&["--no-imprint"]);
+    assert!(stdout.contains("not imprinted"), "{stdout}");
+    assert_eq!(report["mesh"]["imprint"]["enabled"], false);
+    let patches = report["patches"].as_array().expect("patches");
+    assert!(patches.iter().any(|p| p["surface"] == "crate_bottom"));
+}

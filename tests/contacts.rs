@@ -21,11 +21,10 @@
 //! The footprint check reads the mesh the pipeline exports (`Solved::mesh`) in f64: the PLY's
 //! f32 coordinates (about 3e-5 mm at 500 mm) could not show an overlap of 1e-9 of a patch.
 //!
-//! The tests fail on a floor mesh without imprinting, and are ignored until it lands:
-//! `cargo test --release --test tests contacts -- --ignored --nocapture` prints the numbers.
-//! Beside them, a floor cut by hand along the footprints (what imprinting and hidden-part
-//! removal make, without grading) shows that the footprint check can pass, and, ignored, what
-//! such a floor reaches next to the blocks.
+//! Without imprinting (`--no-imprint`) these fail: 25% RMS next to the blocks, 181 floor patches
+//! overlapping the footprints. `cargo test --release --test tests contacts -- --nocapture`
+//! prints the tables; `radiosity bench` prints the error against the patch count for each
+//! grading.
 
 use std::sync::OnceLock;
 
@@ -304,7 +303,6 @@ fn assert_rms(what: &str, rms: [f64; 3], bound: f64) {
 
 /// Default settings (Monte Carlo factors, 20 mm patches): within 3% RMS next to the blocks.
 #[test]
-#[ignore = "needs imprinting (issue 11)"]
 fn floor_next_to_the_blocks_matches_the_reference() {
     let (contacts, open, scale) = reference();
     let (scene, solved) = default_solution();
@@ -327,7 +325,6 @@ fn floor_next_to_the_blocks_matches_the_reference() {
 
 /// `--formfactor hemicube`: within 3% RMS next to the blocks, within 2% on the open floor.
 #[test]
-#[ignore = "needs imprinting (issue 11)"]
 fn hemicube_floor_next_to_the_blocks_and_in_the_open_matches_the_reference() {
     let (contacts, open, scale) = reference();
     let scene = scene::cornell_box();
@@ -589,7 +586,6 @@ impl FootprintCheck {
 /// No floor patch of the default solution overlaps a block footprint, and the floor's patches
 /// cover the floor minus the footprints exactly.
 #[test]
-#[ignore = "needs imprinting (issue 11)"]
 fn floor_patches_leave_out_the_block_footprints() {
     let (scene, solved) = default_solution();
     let check = FootprintCheck::new(&solved.mesh, floor_surface(scene));
@@ -597,144 +593,20 @@ fn floor_patches_leave_out_the_block_footprints() {
     check.assert_clear("default mesh");
 }
 
-/// The Cornell box with its floor cut by hand along the block footprints, the parts under the
-/// blocks left out: what imprinting and hidden-part removal make, without grading. The floor
-/// is two simple (non-convex) polygons on either side of a path from the left wall through both
-/// footprints to the right wall: wall, short block's leftmost corner, its lower chain (smaller
-/// z) to its rightmost corner, a bridge to the tall block's leftmost corner, its lower chain,
-/// the right wall; the upper polygon takes the upper chains.
-fn hand_cut_cornell_box() -> Scene {
-    let mut scene = scene::cornell_box();
-    let floor = floor_surface(&scene);
-    let outline = floor_outline(&scene);
-    // The floor's extent along the line z = z0: (left, right) x.
-    let across = |z0: f64| -> (f64, f64) {
-        let mut xs = Vec::new();
-        for k in 0..outline.len() {
-            let (a, b) = (outline[k], outline[(k + 1) % outline.len()]);
-            if (a.y - z0) * (b.y - z0) <= 0.0 && a.y != b.y {
-                xs.push(a.x + (z0 - a.y) / (b.y - a.y) * (b.x - a.x));
-            }
-        }
-        xs.iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
-                (lo.min(x), hi.max(x))
-            })
-    };
-    // A footprint's corners from leftmost to rightmost: its lower chain and its upper chain.
-    let chains = |block: &str| -> (Vec<DVec2>, Vec<DVec2>) {
-        let f = footprint(&scene, block);
-        let n = f.len();
-        let min_x = |(i, p): (usize, &DVec2)| (i, p.x);
-        let l = f
-            .iter()
-            .enumerate()
-            .map(min_x)
-            .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
-            .0;
-        let r = f
-            .iter()
-            .enumerate()
-            .map(min_x)
-            .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
-            .0;
-        let walk = |step: usize| -> Vec<DVec2> {
-            let mut out = vec![f[l]];
-            let mut i = l;
-            while i != r {
-                i = (i + step) % n;
-                out.push(f[i]);
-            }
-            out
-        };
-        let (a, b) = (walk(1), walk(n - 1));
-        let mean_z = |c: &[DVec2]| c.iter().map(|p| p.y).sum::<f64>() / c.len() as f64;
-        if mean_z(&a) < mean_z(&b) {
-            (a, b)
-        } else {
-            (b, a)
-        }
-    };
-    let (short_lower, short_upper) = chains("short_block");
-    let (tall_lower, tall_upper) = chains("tall_block");
-    let left = DVec2::new(across(short_lower[0].y).0, short_lower[0].y);
-    let right_z = tall_lower[tall_lower.len() - 1].y;
-    let right = DVec2::new(across(right_z).1, right_z);
-    let (lo, hi) = outline
-        .iter()
-        .fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(lo, hi), &v| {
-            (lo.min(v), hi.max(v))
-        });
-    // The floor's corners below the cut path from right to left, above it from left to right
-    // (the floor's outline is a quadrilateral with two edges along z = const).
-    let mut below: Vec<DVec2> = outline.iter().copied().filter(|p| p.y == lo.y).collect();
-    below.sort_by(|a, b| b.x.total_cmp(&a.x));
-    let mut above: Vec<DVec2> = outline.iter().copied().filter(|p| p.y == hi.y).collect();
-    above.sort_by(|a, b| a.x.total_cmp(&b.x));
-    let path: Vec<DVec2> = std::iter::once(left)
-        .chain(short_lower.iter().copied())
-        .chain(tall_lower.iter().copied())
-        .chain(std::iter::once(right))
-        .collect();
-    let upper_path: Vec<DVec2> = std::iter::once(left)
-        .chain(short_upper.iter().copied())
-        .chain(tall_upper.iter().copied())
-        .chain(std::iter::once(right))
-        .collect();
-    let lower: Vec<DVec2> = path.iter().copied().chain(below).collect();
-    let upper: Vec<DVec2> = upper_path
-        .iter()
-        .rev()
-        .copied()
-        .chain(above.iter().copied())
-        .collect();
-    let face = |pts: Vec<DVec2>| {
-        let mut pts = ccw(pts);
-        // Counter-clockwise in (x, z) is clockwise seen from +y: the floor faces up.
-        pts.reverse();
-        let poly = radiosity::meshing::Polygon::new(
-            pts.iter().map(|p| DVec3::new(p.x, 0.0, p.y)).collect(),
-        )
-        .unwrap_or_else(|e| panic!("a hand-cut floor piece {pts:?}: {e}"));
-        assert!(
-            poly.normal().y > 0.999_999,
-            "the piece faces {}",
-            poly.normal()
-        );
-        poly
-    };
-    scene.surfaces[floor].faces = vec![face(lower), face(upper)];
-    scene
-}
-
-/// The footprint check accepts a floor cut along the footprints (and so can pass).
+/// The footprint check can fail: without imprinting, floor patches straddle the footprints.
 #[test]
-fn footprint_check_accepts_a_floor_cut_by_hand() {
-    let scene = hand_cut_cornell_box();
-    let meshed = radiosity::pipeline::mesh_stage(&scene, &SolveOptions::default())
-        .expect("meshing the hand-cut Cornell box");
-    let check = FootprintCheck::new(&meshed.mesh, floor_surface(&scene));
-    check.print("hand-cut floor");
-    check.assert_clear("hand-cut floor");
-}
-
-/// The hand-cut floor (imprinting without grading) solved with default settings, against the
-/// same references.
-#[test]
-#[ignore = "a diagnostic for issue 11: what imprinting alone reaches"]
-fn hand_cut_floor_next_to_the_blocks() {
-    let (contacts, open, scale) = reference();
-    let scene = hand_cut_cornell_box();
-    let solved = common::solve(&scene, &SolveOptions::default());
-    let near = table(
-        "hand-cut floor, default settings, contact points",
-        &compare(&scene, &solved, &contacts),
-        scale,
-    );
-    table(
-        "hand-cut floor, default settings, open points",
-        &compare(&scene, &solved, &open),
-        scale,
-    );
-    assert_rms("hand-cut floor, 2-30 mm from the blocks", near, CONTACT_RMS);
+fn without_imprinting_floor_patches_straddle_the_footprints() {
+    let scene = scene::cornell_box();
+    let (mesh, _) = radiosity::pipeline::mesh_scene(
+        &scene,
+        &SolveOptions {
+            imprint: None,
+            ..SolveOptions::default()
+        },
+    )
+    .expect("the Cornell box meshes");
+    let check = FootprintCheck::new(&mesh, floor_surface(&scene));
+    check.print("--no-imprint mesh");
+    assert!(check.overlapping > 100, "{} overlapping", check.overlapping);
+    assert!(check.area_error() > 0.2, "{}", check.area_error());
 }

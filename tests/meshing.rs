@@ -51,11 +51,24 @@ fn check_scene_mesh(scene: &Scene, options: &MeshOptions) -> Mesh {
         let name = &scene.surfaces[s].name;
         let patches = &mesh.patches[range.start as usize..range.end as usize];
         assert!(patches.iter().all(|p| p.surface.0 as usize == s), "{name}");
-        let area: f64 = scene.surfaces[s].faces.iter().map(|f| f.area()).sum();
+        // Imprinting removes the hidden parts (the floor under the blocks) and nothing else.
+        let hidden: f64 = mesh
+            .imprint
+            .hidden
+            .iter()
+            .filter(|h| h.surface.0 as usize == s)
+            .map(|h| h.area)
+            .sum();
+        let area: f64 = scene.surfaces[s]
+            .faces
+            .iter()
+            .map(|f| f.area())
+            .sum::<f64>()
+            - hidden;
         let meshed: f64 = patches.iter().map(|p| p.area).sum();
         assert!(
             (meshed - area).abs() <= 1e-12 * area,
-            "{name}: patches {meshed}, faces {area}"
+            "{name}: patches {meshed}, faces less hidden parts {area}"
         );
         let loops: Vec<Vec<glam::DVec3>> = patches
             .iter()
@@ -81,10 +94,18 @@ fn check_scene_mesh(scene: &Scene, options: &MeshOptions) -> Mesh {
             .iter()
             .map(|f| f.vertices().to_vec())
             .collect();
+        // No T-junction: the mesh's boundary is the faces' boundary, plus, on a surface with
+        // hidden parts, the cut lines around them (on the Cornell box all cuts are the floor's).
         let (b_mesh, b_faces) = (boundary_by_position(&loops), boundary_by_position(&faces));
+        let cut = if hidden > 0.0 {
+            assert_eq!(mesh.imprint.cut_surfaces, 1, "{name}");
+            mesh.imprint.cut_length
+        } else {
+            0.0
+        };
         assert!(
-            (b_mesh - b_faces).abs() <= 1e-9 * b_faces.max(1.0),
-            "{name}: mesh boundary {b_mesh}, faces' boundary {b_faces}"
+            (b_mesh - b_faces - cut).abs() <= 1e-9 * b_faces.max(1.0),
+            "{name}: mesh boundary {b_mesh}, faces' boundary {b_faces} and cuts {cut}"
         );
     }
     for v in 0..mesh.vertices.len() as u32 {

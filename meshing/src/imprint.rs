@@ -55,6 +55,10 @@ use crate::polygon::Polygon;
 /// Rays cast from a region to decide whether it is enclosed (all must meet a back face).
 pub const ENCLOSURE_RAYS: usize = 64;
 
+/// A visible triangle of a cut face narrower than this many contact tolerances (its height over
+/// its longest side) is reported as a sliver.
+pub const SLIVER: f64 = 10.0;
+
 /// Default contact tolerance, relative to the scene's bounding-box diagonal.
 pub const DEFAULT_TOLERANCE: f64 = 1e-6;
 
@@ -65,6 +69,8 @@ pub struct ImprintOptions {
     pub tolerance: f64,
     /// Grading toward contact lines: the smallest element is `max_edge / 2^levels`; 0 = none.
     pub grading_levels: u32,
+    /// Growth of element size per layer away from a contact line, in (1, 4].
+    pub grading_ratio: f64,
 }
 
 impl Default for ImprintOptions {
@@ -72,6 +78,7 @@ impl Default for ImprintOptions {
         ImprintOptions {
             tolerance: DEFAULT_TOLERANCE,
             grading_levels: crate::subdivide::DEFAULT_GRADING_LEVELS,
+            grading_ratio: crate::subdivide::DEFAULT_GRADING_RATIO,
         }
     }
 }
@@ -99,7 +106,12 @@ pub enum ImprintWarning {
     /// Two surfaces overlap coplanar and face the same way (a duplicated surface): both are
     /// meshed, and both receive the same light.
     CoplanarOverlap { a: SurfaceId, b: SurfaceId },
-    /// A cut left a region of this surface thinner than the tolerance.
+    /// Two surfaces lie back to back (coplanar, opposite normals) and overlap: the overlap is
+    /// hidden on both (a block's bottom face on a floor, a floor on the ceiling below).
+    BackToBack { a: SurfaceId, b: SurfaceId },
+    /// A cut left visible triangles of this surface narrower than [`SLIVER`] tolerances (the
+    /// narrowest width and their total area): a contact within a few tolerances of another
+    /// line of the surface.
     Sliver {
         surface: SurfaceId,
         width: f64,
@@ -116,6 +128,8 @@ pub struct ImprintSummary {
     pub tolerance: f64,
     /// Grading levels used (the smallest element is `max_edge / 2^levels`).
     pub grading_levels: u32,
+    /// Grading ratio used (element growth per layer).
+    pub grading_ratio: f64,
     /// Pairs of surfaces that meet along a segment.
     pub contacts: usize,
     /// Contact segments cut into surface interiors.
@@ -489,6 +503,7 @@ pub(crate) fn imprint(
         enabled: true,
         tolerance: tol,
         grading_levels: options.grading_levels,
+        grading_ratio: options.grading_ratio,
         ..ImprintSummary::default()
     };
     let mut contacts: Vec<FaceContacts> = faces.iter().map(|_| FaceContacts::default()).collect();
@@ -496,6 +511,8 @@ pub(crate) fn imprint(
     let mut touching: BTreeSet<(usize, usize)> = BTreeSet::new();
     let mut points: BTreeMap<(usize, usize), DVec3> = BTreeMap::new();
     let mut overlaps: BTreeSet<(usize, usize)> = BTreeSet::new();
+    let mut point_faces: Vec<(usize, usize, DVec3)> = Vec::new();
+    let mut back_to_back: BTreeSet<(usize, usize)> = BTreeSet::new();
 
     // Sweep over x for the candidate pairs.
     let mut order: Vec<usize> = (0..faces.len()).collect();
@@ -530,6 +547,7 @@ pub(crate) fn imprint(
                     continue;
                 }
                 touching.insert((sa, sb));
+                back_to_back.insert((sa, sb));
                 contacts[i].covers.push(j);
                 contacts[j].covers.push(i);
                 for (from, to) in [(j, i), (i, j)] {
@@ -562,11 +580,8 @@ pub(crate) fn imprint(
             });
             for s in found {
                 if s.0.distance(s.1) <= tol {
-                    // A point contact (a sphere's pole on a floor): graded toward on both.
                     points.entry((sa, sb)).or_insert(s.0);
-                    let p = (s.0, s.0);
-                    contacts[i].segments.push((p, true));
-                    contacts[j].segments.push((p, true));
+                    point_faces.push((i, j, s.0));
                     continue;
                 }
                 touching.insert((sa, sb));
@@ -574,6 +589,16 @@ pub(crate) fn imprint(
                 contacts[i].segments.push((s, graded));
                 contacts[j].segments.push((s, graded));
             }
+        }
+    }
+    // A point contact between surfaces that touch nowhere else (a sphere's pole on a floor)
+    // is graded toward on both; where the surfaces also meet along a line (a wall's corner on
+    // a floor) the point is an end of that line.
+    for &(i, j, p) in &point_faces {
+        let (a, b) = (faces[i].surface, faces[j].surface);
+        if !touching.contains(&(a.min(b), a.max(b))) {
+            contacts[i].segments.push(((p, p), true));
+            contacts[j].segments.push(((p, p), true));
         }
     }
     summary.contacts = touching.len();
@@ -585,6 +610,12 @@ pub(crate) fn imprint(
                 point,
             });
         }
+    }
+    for &(a, b) in &back_to_back {
+        summary.warnings.push(ImprintWarning::BackToBack {
+            a: SurfaceId(a as u32),
+            b: SurfaceId(b as u32),
+        });
     }
     for &(a, b) in &overlaps {
         summary.warnings.push(ImprintWarning::CoplanarOverlap {
@@ -850,6 +881,8 @@ impl SurfaceCut<'_> {
         let mut hidden_covered = 0.0;
         let mut hidden_enclosed = 0.0;
         let mut slivers = Vec::new();
+        // The narrowest sliver triangle's width and the slivers' total area.
+        let mut sliver = (f64::INFINITY, 0.0);
         for (fi, f) in self.range.clone().enumerate() {
             let face = &self.faces[f];
             let n = face.vertices.len();
@@ -889,10 +922,18 @@ impl SurfaceCut<'_> {
                     }
                     continue;
                 }
-                if region.perimeter > 0.0 && 2.0 * region.area / region.perimeter < tol {
-                    slivers.push((2.0 * region.area / region.perimeter, region.area));
-                }
                 for &t in &region.triangles {
+                    // A triangle thinner than the sliver width (height over its longest side)
+                    // comes from a cut within a few tolerances of another line.
+                    let p = tri.tris[t].map(|v| tri.verts[v]);
+                    let longest = (0..3)
+                        .map(|k| p[k].distance(p[(k + 1) % 3]))
+                        .fold(0.0, f64::max);
+                    let twice_area = (p[1] - p[0]).cross(p[2] - p[0]).length();
+                    if longest > 0.0 && twice_area / longest < SLIVER * tol {
+                        sliver.0 = sliver.0.min(twice_area / longest);
+                        sliver.1 += 0.5 * twice_area;
+                    }
                     let ids = tri.tris[t].map(|v| {
                         let p = tri.verts[v];
                         *weld.entry(key(p)).or_insert_with(|| {
@@ -903,6 +944,9 @@ impl SurfaceCut<'_> {
                     surface.tris.push(ids);
                 }
             }
+        }
+        if sliver.1 > 0.0 {
+            slivers.push(sliver);
         }
         let hidden_any = hidden_covered > 0.0 || hidden_enclosed > 0.0;
         let changed = any_cut || hidden_any || (self.graded && !surface.grading.is_empty());
@@ -957,7 +1001,6 @@ fn same_segment(a: (DVec3, DVec3), b: (DVec3, DVec3), tol: f64) -> bool {
 struct Region {
     triangles: Vec<usize>,
     area: f64,
-    perimeter: f64,
     /// A point well inside the region (centroid of its largest triangle), on the face.
     sample: DVec3,
 }
@@ -970,8 +1013,6 @@ struct FaceTriangulation {
     /// Per triangle and side (`k`: from corner `k` to `k + 1`): the neighbour across, if kept
     /// and not across a constraint edge.
     across: Vec<[Option<usize>; 3]>,
-    /// Per triangle and side: whether the side is a constraint edge (boundary or cut).
-    constrained: Vec<[bool; 3]>,
 }
 
 /// Undirected edge key of two vertex indices.
@@ -1146,12 +1187,10 @@ impl FaceTriangulation {
             .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
             .collect();
         let mut across = vec![[None; 3]; tris.len()];
-        let mut constrained = vec![[false; 3]; tris.len()];
         for (t, tri) in tris.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                constrained[t][k] = constraints.contains(&edge_key(a, b));
-                if !constrained[t][k] {
+                if !constraints.contains(&edge_key(a, b)) {
                     across[t][k] = directed.get(&(b, a)).copied();
                 }
             }
@@ -1160,7 +1199,6 @@ impl FaceTriangulation {
             verts,
             tris,
             across,
-            constrained,
         }
     }
 
@@ -1191,10 +1229,8 @@ impl FaceTriangulation {
         }
         regions
             .into_iter()
-            .enumerate()
-            .map(|(id, triangles)| {
+            .map(|triangles| {
                 let mut area = 0.0;
-                let mut perimeter = 0.0;
                 let mut best = (f64::NEG_INFINITY, DVec3::ZERO);
                 for &t in &triangles {
                     let p = self.tris[t].map(|v| self.verts[v]);
@@ -1203,17 +1239,10 @@ impl FaceTriangulation {
                     if a > best.0 {
                         best = (a, (p[0] + p[1] + p[2]) / 3.0);
                     }
-                    for k in 0..3 {
-                        let other = self.across[t][k];
-                        if self.constrained[t][k] || other.is_none_or(|o| region_of[o] != id) {
-                            perimeter += p[k].distance(p[(k + 1) % 3]);
-                        }
-                    }
                 }
                 Region {
                     triangles,
                     area,
-                    perimeter,
                     sample: best.1,
                 }
             })
@@ -1481,7 +1510,18 @@ mod tests {
             assert!((block_area - 20.0).abs() < 1e-9, "{block_area}");
             assert_eq!(m.imprint.cuts, 4, "{:?}", m.imprint);
             assert!((m.imprint.cut_length - 8.0).abs() < 1e-9);
-            assert!(m.imprint.warnings.is_empty(), "{:?}", m.imprint.warnings);
+            // A closed bottom lies back to back with the floor: said.
+            assert_eq!(
+                m.imprint.warnings,
+                if bottom {
+                    vec![ImprintWarning::BackToBack {
+                        a: SurfaceId(0),
+                        b: SurfaceId(1),
+                    }]
+                } else {
+                    vec![]
+                }
+            );
             // Graded: the floor's patches next to the block are smaller than max_edge / 2.
             let near = m.patches[r.start as usize..r.end as usize]
                 .iter()
@@ -1644,6 +1684,53 @@ mod tests {
         let m = mesh(&[floor(10.0, 0.0, false), floor(4.0, 0.0, true)], 1.0);
         assert!((surface_area(&m, 0) - 84.0).abs() < 1e-9);
         assert_eq!(m.surface_patches[1].len(), 0);
+        assert!(matches!(
+            m.imprint.warnings.as_slice(),
+            [ImprintWarning::BackToBack { .. }]
+        ));
+    }
+
+    #[test]
+    fn a_sliver_left_by_a_cut_is_warned_about() {
+        // A block 3 tolerances from the floor's edge: the strip between is a sliver.
+        let scene_diagonal = (10.0f64 * 10.0 + 10.0 * 10.0 + 1.0).sqrt();
+        let gap = 3.0 * DEFAULT_TOLERANCE * scene_diagonal;
+        let block = boxed(v(gap, 0.0, 4.0), v(2.0, 1.0, 6.0), false);
+        let m = mesh(&[floor(10.0, 0.0, false), block], 1.0);
+        assert!(
+            m.imprint.warnings.iter().any(|w| matches!(
+                w,
+                ImprintWarning::Sliver { surface, width, .. }
+                    if surface.0 == 0 && *width < SLIVER * m.imprint.tolerance
+            )),
+            "{:?}",
+            m.imprint.warnings
+        );
+        // Twenty tolerances away it is a thin strip, not a sliver.
+        let block = boxed(v(20.0 * gap, 0.0, 4.0), v(2.0, 1.0, 6.0), false);
+        let m = mesh(&[floor(10.0, 0.0, false), block], 1.0);
+        assert!(m.imprint.warnings.is_empty(), "{:?}", m.imprint.warnings);
+    }
+
+    #[test]
+    fn cuts_over_the_patch_budget_are_an_error_naming_the_surface() {
+        let blocks: Vec<SurfaceFaces> = (0..20)
+            .map(|k| rotated_block(1.0 + 0.4 * k as f64, 5.0, 0.1, 0.5, 0.1 * k as f64, false))
+            .collect();
+        let mut surfaces = vec![floor(10.0, 0.0, false)];
+        surfaces.extend(blocks);
+        let r = mesh_surfaces(
+            &surfaces,
+            &MeshOptions {
+                max_edge: f64::INFINITY,
+                max_patches: 50,
+                ..MeshOptions::default()
+            },
+        );
+        assert!(
+            matches!(r, Err(crate::mesh::MeshError::TooManyPieces { surface: 0, pieces, budget: 50 }) if pieces > 50),
+            "{r:?}"
+        );
     }
 
     #[test]

@@ -31,4 +31,4 @@ pub use mesh::{
     mesh_surfaces, Mesh, MeshError, MeshOptions, Patch, PatchId, SurfaceFaces, SurfaceId,
 };
 pub use polygon::{Polygon, PolygonError, PLANARITY_TOLERANCE};
-pub use subdivide::{estimate_patch_count, DEFAULT_GRADING_LEVELS};
+pub use subdivide::{estimate_patch_count, DEFAULT_GRADING_LEVELS, DEFAULT_GRADING_RATIO};

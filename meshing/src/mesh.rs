@@ -96,6 +96,16 @@ pub enum MeshError {
         estimated: u64,
         budget: usize,
     },
+    /// Imprinting cut one surface into more triangles than the patch budget allows.
+    #[error(
+        "imprinting cuts it into {pieces} triangles where other surfaces meet it, over the patch \
+         budget of {budget} (raise --max-patches, or mesh surfaces as given with --no-imprint)"
+    )]
+    TooManyPieces {
+        surface: u32,
+        pieces: u64,
+        budget: usize,
+    },
 }
 
 /// A conforming patch mesh of all surfaces of a scene.
@@ -198,6 +208,45 @@ impl Mesh {
             .iter()
             .map(|&c| self.vertices[c as usize])
             .collect()
+    }
+
+    /// The patch triangle of surface `surface` that holds point `p`: the patch index, the
+    /// triangle's vertices (as [`Patch::triangles`] gives them) and `p`'s barycentric
+    /// coordinates in it, for interpolating per-vertex values at a point as a Gouraud viewer
+    /// does (`sum_k w_k v_k`). `p` is projected onto each triangle's plane; it is held when it
+    /// lies within `tol` (scene units) of the triangle's plane and inside or on its edges
+    /// (barycentric coordinates >= -1e-12). A linear scan over the surface's patches.
+    pub fn locate(
+        &self,
+        surface: usize,
+        p: DVec3,
+        tol: f64,
+    ) -> Option<(usize, [u32; 3], [f64; 3])> {
+        let range = self.surface_patches.get(surface)?.clone();
+        for i in range {
+            let patch = &self.patches[i as usize];
+            for t in patch.triangles() {
+                let [a, b, c] = t.map(|v| self.vertices[v as usize]);
+                let n = (b - a).cross(c - a);
+                let twice = n.length();
+                if twice == 0.0 {
+                    continue;
+                }
+                let unit = n / twice;
+                if (p - a).dot(unit).abs() > tol {
+                    continue;
+                }
+                let w = [
+                    (c - b).cross(p - b).dot(unit) / twice,
+                    (a - c).cross(p - c).dot(unit) / twice,
+                    (b - a).cross(p - a).dot(unit) / twice,
+                ];
+                if w.iter().all(|&x| x >= -1e-12) {
+                    return Some((i as usize, t, w));
+                }
+            }
+        }
+        None
     }
 
     /// Total area of all patches.

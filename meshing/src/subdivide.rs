@@ -68,18 +68,31 @@ pub(crate) type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<FastHasher>>;
 /// `max_edge / 2^levels` (see [`graded_size`]).
 pub const DEFAULT_GRADING_LEVELS: u32 = 2;
 
+/// Default growth of element size from one layer to the next away from a contact line (see
+/// [`graded_size`]); chosen from the measured error-versus-patches curve of the README's
+/// "Contacts" (`radiosity bench`).
+pub const DEFAULT_GRADING_RATIO: f64 = 1.5;
+
 /// Relative slack of the size tests, so that lattice triangles of exactly the target size are
 /// not split by rounding.
-const SIZE_SLACK: f64 = 1e-9;
+const SIZE_SLACK: f64 = 1e-12;
 
-/// The local element size next to contact lines: the distance `d` from the element to the
-/// nearest line, clamped to `[max_edge / 2^levels, max_edge]`. An element as large as its
-/// distance to the line makes a geometric grading of ratio 2: each layer away from the line is
-/// twice as wide as the one before (the graded meshes of the hp finite-element literature,
-/// Babuska & Guo 1986, with grading factor 1/2).
-pub(crate) fn graded_size(d: f64, max_edge: f64, levels: u32) -> f64 {
-    let h_min = max_edge / f64::from(1u32 << levels.min(20));
-    d.clamp(h_min, max_edge)
+/// How the mesh is graded toward contact lines: the smallest element is
+/// `max_edge / 2^levels`, and sizes grow by `ratio` per layer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Grading {
+    pub levels: u32,
+    pub ratio: f64,
+}
+
+/// The local element size at distance `d` from the nearest contact line: `(ratio - 1) d`,
+/// clamped to `[max_edge / 2^levels, max_edge]`. An element whose size is `(ratio - 1)` times
+/// its distance to the line makes a geometric grading: each layer away from the line is
+/// `ratio` times as wide as the one before (the geometric meshes of the hp finite-element
+/// literature, Babuska & Guo 1986, toward the singular lines of the solution).
+pub(crate) fn graded_size(d: f64, max_edge: f64, grading: Grading) -> f64 {
+    let h_min = max_edge / f64::from(1u32 << grading.levels.min(20));
+    (d * (grading.ratio - 1.0)).clamp(h_min, max_edge)
 }
 
 /// Distance from point `p` to segment `ab`.
@@ -104,15 +117,15 @@ fn point_segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
 /// patches away from contacts are the `h` x `h` cells a structured grid would give. Then every
 /// triangle left unpaired with an edge over its size is split again, until none is: every patch
 /// edge is within the local size, as for uncut surfaces.
-fn local_size(p: &[DVec3; 3], max_edge: f64, levels: u32, lines: &[(DVec3, DVec3)]) -> f64 {
-    if lines.is_empty() || levels == 0 {
+fn local_size(p: &[DVec3; 3], max_edge: f64, grading: Grading, lines: &[(DVec3, DVec3)]) -> f64 {
+    if lines.is_empty() || grading.levels == 0 {
         return max_edge;
     }
     let d = lines
         .iter()
         .flat_map(|&(a, b)| p.iter().map(move |&q| point_segment_distance(q, a, b)))
         .fold(f64::INFINITY, f64::min);
-    graded_size(d, max_edge, levels)
+    graded_size(d, max_edge, grading)
 }
 
 /// `size^2` with the slack of the size tests.
@@ -138,9 +151,10 @@ fn cut_needs_split(p: &[DVec3; 3], size: f64) -> bool {
 const MAX_STRICT_PASSES: usize = 8;
 
 /// Upper estimate of the patches of a cut surface: its triangles, the lattice cells they will
-/// be refined into, and the graded layers along its lines (`2^(levels+2)` triangles per
+/// be refined into, and the graded layers along its lines (`2^(levels+2) / (ratio - 1)`
+/// triangles per
 /// `max_edge` of line, a bound on the geometric layers' sum).
-fn cut_estimate(cut: &CutSurface, h: f64, levels: u32) -> f64 {
+fn cut_estimate(cut: &CutSurface, h: f64, grading: Grading) -> f64 {
     let area: f64 = cut
         .tris
         .iter()
@@ -150,7 +164,7 @@ fn cut_estimate(cut: &CutSurface, h: f64, levels: u32) -> f64 {
         })
         .sum();
     let line: f64 = cut.grading.iter().map(|g| g.0.distance(g.1)).sum();
-    let layers = f64::from(1u32 << (levels.min(20) + 2));
+    let layers = f64::from(1u32 << (grading.levels.min(20) + 2)) / (grading.ratio - 1.0);
     cut.tris.len() as f64 + 4.0 * area / (h * h) + layers * (line / h + cut.grading.len() as f64)
 }
 
@@ -317,7 +331,23 @@ pub(crate) fn mesh_surfaces(
         }
         None => (vec![None; surfaces.len()], ImprintSummary::default()),
     };
-    let levels = options.imprint.map_or(0, |o| o.grading_levels);
+    let mut pieces = 0u64;
+    for (si, cut) in cut_surfaces.iter().enumerate() {
+        if let Some(cut) = cut {
+            pieces += cut.tris.len() as u64;
+            if pieces > budget {
+                return Err(MeshError::TooManyPieces {
+                    surface: si as u32,
+                    pieces,
+                    budget: budget as usize,
+                });
+            }
+        }
+    }
+    let grading = Grading {
+        levels: options.imprint.map_or(0, |o| o.grading_levels),
+        ratio: options.imprint.map_or(2.0, |o| o.grading_ratio),
+    };
     let plans: Vec<Plan> = surfaces
         .iter()
         .zip(&cut_surfaces)
@@ -328,7 +358,7 @@ pub(crate) fn mesh_surfaces(
         .zip(&plans)
         .zip(&cut_surfaces)
         .map(|((s, &p), c)| match c {
-            Some(cut) => to_count(cut_estimate(cut, h, levels)),
+            Some(cut) => to_count(cut_estimate(cut, h, grading)),
             None => to_count(s.faces.iter().map(|f| face_estimate(f, p, h)).sum()),
         })
         .collect();
@@ -439,7 +469,7 @@ pub(crate) fn mesh_surfaces(
                 for pass in 0.. {
                     let strict_ref = &strict;
                     tris = bisect_where_ids(&mut verts, tris, limit, &|t, p| {
-                        let size = local_size(p, h, levels, lines);
+                        let size = local_size(p, h, grading, lines);
                         cut_needs_split(p, size)
                             || (strict_ref.contains(&sorted(t)) && longest_sq(p) > sq(size))
                     })
@@ -456,7 +486,7 @@ pub(crate) fn mesh_surfaces(
                         .filter(|&&(c, n)| {
                             n == 3 && {
                                 let p = [c[0], c[1], c[2]].map(|v| verts[v as usize]);
-                                longest_sq(&p) > sq(local_size(&p, h, levels, lines))
+                                longest_sq(&p) > sq(local_size(&p, h, grading, lines))
                             }
                         })
                         .map(|&(c, _)| sorted(&[c[0], c[1], c[2]]))

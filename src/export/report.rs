@@ -38,6 +38,7 @@ fn imprint_json(scene: &Scene, m: &meshing::ImprintSummary) -> Value {
         "graded_lines": m.graded_lines,
         "graded_length": m.graded_length,
         "grading_levels": m.grading_levels,
+        "grading_ratio": m.grading_ratio,
         "hidden_area": m.hidden_area(),
         "hidden": m.hidden.iter().map(|h| json!({
             "surface": name(h.surface),

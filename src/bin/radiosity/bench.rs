@@ -47,6 +47,16 @@ const SAMPLE_ROWS: usize = 48;
 ///
 /// # Errors
 /// Any pipeline error on the built-in scene.
+/// The options of the tables first measured before imprinting: the Cornell box meshed as given
+/// (`--no-imprint`), so that their figures in the README stay reproducible. The contacts table
+/// measures imprinting itself.
+fn as_given() -> SolveOptions {
+    SolveOptions {
+        imprint: None,
+        ..SolveOptions::default()
+    }
+}
+
 pub fn run(quick: bool) -> Result<()> {
     let scene = scene::cornell_box();
     // max_edge in mm for about 1k, 4k and 16k patches of the Cornell box.
@@ -67,7 +77,7 @@ pub fn run(quick: bool) -> Result<()> {
     for &max_edge in sizes {
         let options = SolveOptions {
             max_edge: Some(max_edge),
-            ..SolveOptions::default()
+            ..as_given()
         };
         let meshed = pipeline::mesh_stage(&scene, &options).context("meshing the Cornell box")?;
         let trace = TraceMesh::new(&meshed.mesh);
@@ -110,7 +120,7 @@ pub fn run(quick: bool) -> Result<()> {
             &scene,
             &SolveOptions {
                 max_edge: Some(*max_edge),
-                ..SolveOptions::default()
+                ..as_given()
             },
             &pipeline::NoProgress,
         )?
@@ -254,14 +264,190 @@ pub fn run(quick: bool) -> Result<()> {
     }
 
     print_stiff_and_on_demand(&scene, quick)?;
+    print_contacts(&scene, quick)?;
 
     let t = Instant::now();
-    let solved = pipeline::solve_scene(&scene, &SolveOptions::default(), &pipeline::NoProgress)
+    let solved = pipeline::solve_scene(&scene, &as_given(), &pipeline::NoProgress)
         .context("solving the Cornell box")?;
     let solve_seconds = t.elapsed().as_secs_f64();
     print_render_rays(&scene, &solved, if quick { 512 } else { 1024 })?;
     print_renders(&scene, &solved, &render_cases(quick))?;
     print_calculations(&scene, &solved, solve_seconds, quick);
+    Ok(())
+}
+
+/// One point of `data/reference/cornell_floor_contacts.json`: position and reference
+/// irradiance (W/m² per channel).
+struct ContactPoint {
+    position: DVec3,
+    irradiance: [f64; 3],
+}
+
+fn contact_points(key: &str) -> Result<Vec<ContactPoint>> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/reference/cornell_floor_contacts.json"
+    );
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("parsing {path}"))?;
+    let list = value[key]
+        .as_array()
+        .with_context(|| format!("{path}: no '{key}' list"))?;
+    list.iter()
+        .map(|p| {
+            let v = |k: &str| -> Result<[f64; 3]> {
+                let a = p[k].as_array().with_context(|| format!("{path}: '{k}'"))?;
+                anyhow::ensure!(a.len() == 3, "{path}: '{k}' is not 3 numbers");
+                let mut out = [0.0; 3];
+                for (o, x) in out.iter_mut().zip(a) {
+                    *o = x.as_f64().with_context(|| format!("{path}: '{k}'"))?;
+                }
+                Ok(out)
+            };
+            Ok(ContactPoint {
+                position: DVec3::from_array(v("position")?),
+                irradiance: v("irradiance")?,
+            })
+        })
+        .collect()
+}
+
+/// Per-channel RMS and the largest relative error of the vertex-interpolated irradiance (what
+/// the PLY shows) against the reference at `points` on the floor.
+fn floor_point_errors(scene: &Scene, solved: &Solved, points: &[ContactPoint]) -> ([f64; 3], f64) {
+    let floor = scene
+        .surfaces
+        .iter()
+        .position(|s| s.name == "floor")
+        .unwrap_or(0);
+    let mut sum = [0.0; 3];
+    let mut worst = 0.0f64;
+    let mut n = 0usize;
+    for p in points {
+        let Some((_, tri, w)) = solved.mesh.locate(floor, p.position, 1e-6) else {
+            continue;
+        };
+        n += 1;
+        for (c, s) in sum.iter_mut().enumerate() {
+            let value: f64 = (0..3)
+                .map(|k| w[k] * solved.vertex_irradiance[tri[k] as usize][c])
+                .sum();
+            let e = (value - p.irradiance[c]) / p.irradiance[c];
+            *s += e * e;
+            worst = worst.max(e.abs());
+        }
+    }
+    (sum.map(|s| (s / n.max(1) as f64).sqrt()), worst)
+}
+
+/// Imprinting and grading against the error at the floor points next to the blocks: the
+/// curve the default grading was chosen from.
+fn print_contacts(cornell: &Scene, quick: bool) -> Result<()> {
+    let contacts = contact_points("contacts")?;
+    let open = contact_points("open")?;
+    let max_edge = if quick { 40.0 } else { 20.0 };
+    let grading = |levels: u32, ratio: f64| {
+        Some(meshing::ImprintOptions {
+            grading_levels: levels,
+            grading_ratio: ratio,
+            ..meshing::ImprintOptions::default()
+        })
+    };
+    let default = meshing::ImprintOptions::default();
+    let mut cases: Vec<(String, Option<meshing::ImprintOptions>, FormFactorKind)> = vec![
+        ("--no-imprint".into(), None, FormFactorKind::MonteCarlo),
+        (
+            "cut, no grading".into(),
+            grading(0, default.grading_ratio),
+            FormFactorKind::MonteCarlo,
+        ),
+    ];
+    if !quick {
+        cases.push((
+            "levels 1, ratio 1.5".into(),
+            grading(1, 1.5),
+            FormFactorKind::MonteCarlo,
+        ));
+        cases.push((
+            "levels 2, ratio 2".into(),
+            grading(2, 2.0),
+            FormFactorKind::MonteCarlo,
+        ));
+    }
+    cases.push((
+        format!(
+            "levels {}, ratio {} (default)",
+            default.grading_levels, default.grading_ratio
+        ),
+        Some(default),
+        FormFactorKind::MonteCarlo,
+    ));
+    if !quick {
+        cases.push((
+            "levels 3, ratio 1.5".into(),
+            grading(3, 1.5),
+            FormFactorKind::MonteCarlo,
+        ));
+        cases.push((
+            "levels 2, ratio 1.33".into(),
+            grading(2, 4.0 / 3.0),
+            FormFactorKind::MonteCarlo,
+        ));
+        cases.push((
+            "--no-imprint, hemicube".into(),
+            None,
+            FormFactorKind::Hemicube,
+        ));
+        cases.push((
+            "default, hemicube".into(),
+            Some(default),
+            FormFactorKind::Hemicube,
+        ));
+    }
+    println!(
+        "\n## Contacts: imprinting and grading against the floor irradiance next to the blocks \
+         (max_edge {max_edge} mm)\n"
+    );
+    println!(
+        "Vertex-interpolated irradiance (the PLY's) against the path-traced reference at {} \
+         floor points 2-30 mm from the blocks' faces and {} open points \
+         (data/reference/cornell_floor_contacts.json); relative RMS per channel.\n",
+        contacts.len(),
+        open.len()
+    );
+    println!("| mesh | method | patches | floor patches | run s | RMS r | RMS g | RMS b | max | open RMS g |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for (label, imprint, kind) in cases {
+        let options = SolveOptions {
+            max_edge: Some(max_edge),
+            imprint,
+            form_factor: FormFactorParams {
+                kind,
+                ..FormFactorParams::default()
+            },
+            ..SolveOptions::default()
+        };
+        let t = Instant::now();
+        let solved = pipeline::solve_scene(cornell, &options, &NoProgress)?;
+        let run = t.elapsed().as_secs_f64();
+        let (rms, worst) = floor_point_errors(cornell, &solved, &contacts);
+        let (open_rms, _) = floor_point_errors(cornell, &solved, &open);
+        let floor = cornell
+            .surfaces
+            .iter()
+            .position(|s| s.name == "floor")
+            .map_or(0, |f| solved.mesh.surface_patches[f].len());
+        println!(
+            "| {label} | {kind} | {} | {floor} | {run:.1} | {:.2}% | {:.2}% | {:.2}% | {:.1}% | {:.2}% |",
+            solved.mesh.patches.len(),
+            100.0 * rms[0],
+            100.0 * rms[1],
+            100.0 * rms[2],
+            100.0 * worst,
+            100.0 * open_rms[1]
+        );
+    }
     Ok(())
 }
 
@@ -287,7 +473,7 @@ fn print_stiff_and_on_demand(cornell: &Scene, quick: bool) -> Result<()> {
                 tolerance: 1e-9,
                 ..Default::default()
             },
-            ..SolveOptions::default()
+            ..as_given()
         };
         let t = Instant::now();
         let solved = pipeline::solve_scene(&cube, &options, &NoProgress)?;
@@ -323,7 +509,7 @@ fn print_stiff_and_on_demand(cornell: &Scene, quick: bool) -> Result<()> {
                     true_residual: false,
                     ..Default::default()
                 },
-                ..SolveOptions::default()
+                ..as_given()
             };
             let t = Instant::now();
             let solved = pipeline::solve_scene(cornell, &options, &NoProgress)?;

@@ -115,6 +115,10 @@ struct SolveArgs {
     #[arg(long, default_value_t = meshing::DEFAULT_GRADING_LEVELS,
           value_parser = clap::value_parser!(u32).range(0..=8))]
     grading_levels: u32,
+    /// Grading: element size grows by this factor per layer away from a contact line, in
+    /// (1, 4] (smaller: a wider band of fine elements).
+    #[arg(long, default_value_t = meshing::DEFAULT_GRADING_RATIO, allow_negative_numbers = true)]
+    grading_ratio: f64,
     /// Crease angle in degrees: per-vertex values are never averaged across sharper edges.
     #[arg(long, default_value_t = pipeline::DEFAULT_CREASE_DEG, allow_negative_numbers = true)]
     crease_deg: f64,
@@ -680,11 +684,18 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<Outcome> {
         reconcile: args.ff.reconcile,
         imprint: (!args.no_imprint).then_some(meshing::ImprintOptions {
             grading_levels: args.grading_levels,
+            grading_ratio: args.grading_ratio,
             ..meshing::ImprintOptions::default()
         }),
     };
     if args.light_samples == 0 {
         bail!("--light-samples must be at least 1");
+    }
+    if !(args.grading_ratio > 1.0 && args.grading_ratio <= 4.0) {
+        bail!(
+            "--grading-ratio must lie in (1, 4], got {}",
+            args.grading_ratio
+        );
     }
     if !(args.calc_tolerance > 0.0 && args.calc_tolerance < 1.0) {
         bail!(
