@@ -128,7 +128,7 @@ pub enum PipelineError {
     MeshSurface {
         scene: String,
         surface: String,
-        source: meshing::MeshError,
+        source: Box<meshing::MeshError>,
     },
     #[error("scene '{scene}' has no patches to solve")]
     Empty { scene: String },
