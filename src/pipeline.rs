@@ -330,7 +330,7 @@ pub fn mesh_scene(scene: &Scene, options: &SolveOptions) -> Result<(Mesh, f64), 
                 .surfaces
                 .get(surface as usize)
                 .map_or_else(|| format!("#{surface}"), |s| s.name.clone()),
-            source,
+            source: Box::new(source),
         },
         _ => PipelineError::Mesh {
             scene: scene.name.clone(),
