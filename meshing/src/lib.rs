@@ -2,8 +2,10 @@
 //!
 //! Owns the geometry of the discretisation and nothing else: it does no I/O and knows no colour.
 //! A [`Polygon`] is checked once in its constructor (finite, simple, planar, non-degenerate);
-//! everything downstream assumes those properties. [`mesh_surfaces`] subdivides every surface
-//! uniformly into patches no longer than `max_edge` — structured grids for single convex quads,
+//! everything downstream assumes those properties. [`mesh_surfaces`] first imprints
+//! ([`imprint`]: surfaces cut where others meet them, parts no light reaches removed, the mesh
+//! graded toward contacts), then subdivides every surface into patches no longer than
+//! `max_edge` (or the graded size near contacts) — structured grids for single convex quads,
 //! longest-edge bisection (Rivara 1984) for everything else, its triangles paired into quads
 //! where they form coplanar convex ones — so that patches of one surface
 //! share vertices and the mesh has no T-junctions inside a surface. [`sphere`] tessellates a

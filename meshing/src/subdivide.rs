@@ -13,6 +13,11 @@
 //! | `max_edge` | longest patch edge | inf (no subdivision) | patches ~ area / max_edge^2 |
 //! | `crease_angle_deg` | normals further apart do not share vertices | 30 | more vertices when smaller |
 //! | `max_patches` | budget checked on the estimate before allocation | 2e6 | error when over |
+//! | `imprint` | cut along contacts, hidden parts removed, grading ([`crate::imprint`]) | on | cut surfaces meshed from their triangulation |
+//! | `grading_levels`, `grading_ratio` | smallest element `max_edge / 2^levels`, growth per layer | 2, 1.5 | more patches next to contacts |
+//!
+//! Surfaces that imprinting cut, partly hid or grades are meshed from its constrained Delaunay
+//! triangulation by graded longest-edge bisection (see `local_size`); all others as below.
 //!
 //! Patch count estimate (checked before allocating): exact for grids
 //! (`sum n_u n_v`); for bisected triangles `8 A / h^2 + 4 P / h + (n - 2)` per face of area `A`,

@@ -57,6 +57,15 @@ fn as_given() -> SolveOptions {
     }
 }
 
+/// Only the contacts table (`radiosity bench --contacts`).
+pub fn contacts(quick: bool) -> Result<()> {
+    println!(
+        "Cornell box contacts on {} threads",
+        rayon::current_num_threads()
+    );
+    print_contacts(&scene::cornell_box(), quick)
+}
+
 pub fn run(quick: bool) -> Result<()> {
     let scene = scene::cornell_box();
     // max_edge in mm for about 1k, 4k and 16k patches of the Cornell box.

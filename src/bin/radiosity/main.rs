@@ -231,6 +231,9 @@ struct BenchArgs {
     /// Smaller sizes, for a quick look.
     #[arg(long)]
     quick: bool,
+    /// Only the contacts table (imprinting and grading against the floor next to the blocks).
+    #[arg(long)]
+    contacts: bool,
 }
 
 #[derive(Args, Debug)]
@@ -483,7 +486,11 @@ fn main() -> ExitCode {
         Some(Command::Solve(args)) => run_solve(&args, &ImageArgs::solve_default()),
         Some(Command::Render(args)) => run_solve(&args.solve, &args.image),
         Some(Command::Viewfactors(args)) => done(run_viewfactors(&args)),
-        Some(Command::Bench(args)) => done(bench::run(args.quick)),
+        Some(Command::Bench(args)) => done(if args.contacts {
+            bench::contacts(args.quick)
+        } else {
+            bench::run(args.quick)
+        }),
         Some(Command::Study(args)) => done(run_study(&args)),
         Some(Command::Validate(args)) => done(run_validate(&args)),
         Some(Command::Sphereflake(args)) => done(run_sphereflake(&args)),
