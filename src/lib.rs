@@ -8,6 +8,7 @@
 
 pub mod calc;
 pub mod color;
+pub mod contacts;
 pub mod export;
 pub mod form_factor;
 pub mod light;

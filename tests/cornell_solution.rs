@@ -85,8 +85,9 @@ fn floor_matches_the_path_traced_reference() {
         "Cornell floor vs path tracer: RMS relative {rms:.4}, worst {worst:.4} over {count} values"
     );
     assert!(count > 1500, "too few compared values: {count}");
+    // 1.36% on the floor meshed as given; 1.00% imprinted (issue 11: no worse than 1.4%).
     assert!(
-        rms < 0.02,
+        rms < 0.014,
         "floor radiosity RMS relative error {rms:.4} over {count} values (worst {worst:.4})"
     );
     // The reported standard error (plus 1% for discretisation) covers most patches.

@@ -175,6 +175,9 @@ pub(crate) struct Imprinted {
 /// A face in its plane: frame `(o, u, v, n)` with `u` along the first edge, 2D vertices.
 struct Face {
     surface: usize,
+    /// Ear-clipped triangles of the face (indices into `vertices`) and its area.
+    triangles: Vec<[usize; 3]>,
+    area: f64,
     vertices: Vec<DVec3>,
     pts: Vec<DVec2>,
     o: DVec3,
@@ -210,6 +213,8 @@ impl Face {
             });
         Face {
             surface,
+            triangles: p.triangulate(),
+            area: p.area(),
             vertices,
             pts,
             o,
@@ -224,6 +229,19 @@ impl Face {
 
     fn dist(&self, p: DVec3) -> f64 {
         (p - self.o).dot(self.n)
+    }
+
+    /// A point well inside the face: the centroid of its largest ear-clipped triangle.
+    fn inner_point(&self) -> DVec3 {
+        let mut best = (f64::NEG_INFINITY, self.o);
+        for t in &self.triangles {
+            let p = t.map(|k| self.vertices[k]);
+            let a = (p[1] - p[0]).cross(p[2] - p[0]).length();
+            if a > best.0 {
+                best = (a, (p[0] + p[1] + p[2]) / 3.0);
+            }
+        }
+        best.1
     }
 
     fn to2(&self, p: DVec3) -> DVec2 {
@@ -726,6 +744,15 @@ struct SurfaceCut<'a> {
     graded: bool,
 }
 
+/// Why a part of a face is hidden.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Hidden {
+    /// A coplanar face facing the other way covers it.
+    Covered,
+    /// Every ray from it meets the back of a touching surface.
+    Enclosed,
+}
+
 struct CutResult {
     surface: CutSurface,
     changed: bool,
@@ -873,6 +900,31 @@ impl SurfaceCut<'_> {
         };
 
         let any_cut = face_cuts.iter().any(|c| !c.is_empty());
+        // Faces without cuts inside are one region: classified whole, without a triangulation.
+        let uncut: Vec<bool> = (0..face_cuts.len())
+            .map(|fi| face_cuts[fi].is_empty() && face_points[fi].is_empty())
+            .collect();
+        // Per face: None when cut (classified by region below), else Some(why hidden, if).
+        let whole: Vec<Option<Option<Hidden>>> = self
+            .range
+            .clone()
+            .enumerate()
+            .map(|(fi, f)| uncut[fi].then(|| self.hidden(f, self.faces[f].inner_point())))
+            .collect();
+        let changed = any_cut
+            || whole.iter().any(|h| matches!(h, Some(Some(_))))
+            || (self.graded && !grading.is_empty());
+        if !changed {
+            return CutResult {
+                surface: CutSurface::default(),
+                changed,
+                cuts,
+                cut_length,
+                hidden_covered: 0.0,
+                hidden_enclosed: 0.0,
+                slivers: Vec::new(),
+            };
+        }
         let mut surface = CutSurface {
             grading,
             ..CutSurface::default()
@@ -892,6 +944,16 @@ impl SurfaceCut<'_> {
                 boundary.push(a);
                 boundary.extend(edge_point(a, b));
             }
+            match whole[fi] {
+                Some(Some(why)) => {
+                    match why {
+                        Hidden::Covered => hidden_covered += face.area,
+                        Hidden::Enclosed => hidden_enclosed += face.area,
+                    }
+                    continue;
+                }
+                Some(None) | None => {}
+            }
             let cutsegs: Vec<(DVec3, DVec3)> = face_cuts[fi]
                 .iter()
                 .map(|&(p, q)| (snap_to_edge_point(p, face), snap_to_edge_point(q, face)))
@@ -908,19 +970,22 @@ impl SurfaceCut<'_> {
             // Regions and their classification.
             let regions = tri.regions();
             for region in &regions {
-                let sample = region.sample;
-                let covered = self.contacts[f].covers.iter().any(|&c| {
-                    let other = &self.faces[c];
-                    classify(&other.pts, other.to2(sample), tol + other.deviation) == Side::Inside
-                });
-                let hidden = covered || self.enclosed(f, sample);
-                if hidden {
-                    if covered {
+                // An uncut face was classified whole (and is visible here).
+                let why = if whole[fi].is_some() {
+                    None
+                } else {
+                    self.hidden(f, region.sample)
+                };
+                match why {
+                    Some(Hidden::Covered) => {
                         hidden_covered += region.area;
-                    } else {
-                        hidden_enclosed += region.area;
+                        continue;
                     }
-                    continue;
+                    Some(Hidden::Enclosed) => {
+                        hidden_enclosed += region.area;
+                        continue;
+                    }
+                    None => {}
                 }
                 for &t in &region.triangles {
                     // A triangle thinner than the sliver width (height over its longest side)
@@ -958,6 +1023,21 @@ impl SurfaceCut<'_> {
             hidden_covered,
             hidden_enclosed,
             slivers,
+        }
+    }
+
+    /// Whether the part of face `f` around its point `x` is hidden, and why.
+    fn hidden(&self, f: usize, x: DVec3) -> Option<Hidden> {
+        let covered = self.contacts[f].covers.iter().any(|&c| {
+            let other = &self.faces[c];
+            classify(&other.pts, other.to2(x), self.tol + other.deviation) == Side::Inside
+        });
+        if covered {
+            Some(Hidden::Covered)
+        } else if self.enclosed(f, x) {
+            Some(Hidden::Enclosed)
+        } else {
+            None
         }
     }
 
@@ -1723,12 +1803,13 @@ mod tests {
             &surfaces,
             &MeshOptions {
                 max_edge: f64::INFINITY,
-                max_patches: 50,
+                max_patches: 120,
                 ..MeshOptions::default()
             },
         );
+        // The faces as given (101) fit; the floor cut around 20 footprints does not.
         assert!(
-            matches!(r, Err(crate::mesh::MeshError::TooManyPieces { surface: 0, pieces, budget: 50 }) if pieces > 50),
+            matches!(r, Err(crate::mesh::MeshError::TooManyPieces { surface: 0, pieces, budget: 120 }) if pieces > 120),
             "{r:?}"
         );
     }

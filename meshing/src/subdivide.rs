@@ -329,6 +329,16 @@ pub(crate) fn mesh_surfaces(
         budget: budget as usize,
     };
 
+    // The uniform estimate first: imprinting's boundary splits and lattice cost as much.
+    let uniform = surfaces.iter().fold(0u64, |acc, s| {
+        let p = plan(s, h);
+        acc.saturating_add(to_count(
+            s.faces.iter().map(|f| face_estimate(f, p, h)).sum(),
+        ))
+    });
+    if uniform > budget {
+        return Err(over(uniform));
+    }
     let (cut_surfaces, summary) = match &options.imprint {
         Some(o) => {
             let imprinted = imprint(surfaces, o, h);

@@ -45,7 +45,7 @@ fn imprint_json(scene: &Scene, m: &meshing::ImprintSummary) -> Value {
             "area": h.area,
             "reason": if h.covered { "covered" } else { "enclosed" },
         })).collect::<Vec<_>>(),
-        "warnings": crate::pipeline::imprint_warnings(scene, m),
+        "warnings": crate::contacts::warnings(scene, m),
     })
 }
 

@@ -1089,7 +1089,7 @@ fn print_summary(
     );
     println!(
         "{}",
-        pipeline::imprint_line(scene, &solved.mesh.imprint, solved.max_edge)
+        radiosity::contacts::summary_line(scene, &solved.mesh.imprint, solved.max_edge)
     );
     let ff = &solved.form_factors;
     let entry_error = ff
