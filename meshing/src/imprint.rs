@@ -944,15 +944,12 @@ impl SurfaceCut<'_> {
                 boundary.push(a);
                 boundary.extend(edge_point(a, b));
             }
-            match whole[fi] {
-                Some(Some(why)) => {
-                    match why {
-                        Hidden::Covered => hidden_covered += face.area,
-                        Hidden::Enclosed => hidden_enclosed += face.area,
-                    }
-                    continue;
+            if let Some(Some(why)) = whole[fi] {
+                match why {
+                    Hidden::Covered => hidden_covered += face.area,
+                    Hidden::Enclosed => hidden_enclosed += face.area,
                 }
-                Some(None) | None => {}
+                continue;
             }
             let cutsegs: Vec<(DVec3, DVec3)> = face_cuts[fi]
                 .iter()
