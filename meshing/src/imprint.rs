@@ -278,7 +278,8 @@ fn segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
     p.distance(a + ab * t)
 }
 
-fn segment_distance3(p: DVec3, a: DVec3, b: DVec3) -> f64 {
+/// Distance from point `p` to segment `ab` in 3D.
+pub(crate) fn segment_distance3(p: DVec3, a: DVec3, b: DVec3) -> f64 {
     let ab = b - a;
     let l2 = ab.length_squared();
     let t = if l2 > 0.0 {
@@ -769,8 +770,8 @@ impl CutResult {
     }
 }
 
-/// Key of a point by its bits (with -0.0 as 0.0).
-fn key(p: DVec3) -> [u64; 3] {
+/// Key of a point by its bits (with -0.0 as 0.0): equal keys are the same vertex.
+pub(crate) fn position_key(p: DVec3) -> [u64; 3] {
     (p + DVec3::ZERO).to_array().map(f64::to_bits)
 }
 
@@ -831,7 +832,10 @@ impl SurfaceCut<'_> {
                             let (c0, c1) = if lex_less(a, b) { (a, b) } else { (b, a) };
                             let d = c1 - c0;
                             let t = ((*end - c0).dot(d) / d.length_squared()).clamp(0.0, 1.0);
-                            edge_points.entry((key(c0), key(c1))).or_default().push(t);
+                            edge_points
+                                .entry((position_key(c0), position_key(c1)))
+                                .or_default()
+                                .push(t);
                             *end = c0 + d * t;
                             break;
                         }
@@ -864,7 +868,7 @@ impl SurfaceCut<'_> {
             let (c0, c1) = if flip { (b, a) } else { (a, b) };
             let d = c1 - c0;
             let mut ts = vec![0.0];
-            if let Some(list) = edge_points.get(&(key(c0), key(c1))) {
+            if let Some(list) = edge_points.get(&(position_key(c0), position_key(c1))) {
                 ts.extend(list.iter().copied());
             }
             ts.push(1.0);
@@ -998,7 +1002,7 @@ impl SurfaceCut<'_> {
                     }
                     let ids = tri.tris[t].map(|v| {
                         let p = tri.verts[v];
-                        *weld.entry(key(p)).or_insert_with(|| {
+                        *weld.entry(position_key(p)).or_insert_with(|| {
                             surface.verts.push(p);
                             surface.verts.len() as u32 - 1
                         })
@@ -1087,9 +1091,8 @@ struct Region {
 struct FaceTriangulation {
     verts: Vec<DVec3>,
     tris: Vec<[usize; 3]>,
-    /// Per triangle and side (`k`: from corner `k` to `k + 1`): the neighbour across, if kept
-    /// and not across a constraint edge.
-    across: Vec<[Option<usize>; 3]>,
+    /// Constraint edges (boundary and cuts) as undirected vertex pairs.
+    constraints: BTreeSet<(usize, usize)>,
 }
 
 /// Undirected edge key of two vertex indices.
@@ -1231,11 +1234,7 @@ impl FaceTriangulation {
             .collect();
         // Outside: the regions right of a loop edge, or touching the hull (no neighbour across
         // a side that is not a constraint).
-        let directed: BTreeMap<(usize, usize), usize> = all
-            .iter()
-            .enumerate()
-            .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
-            .collect();
+        let directed = directed_sides(&all);
         let (regions, region_of) = regions_of(&all, &constraints, &directed);
         let mut outside = vec![false; regions];
         for &(a, b) in &loop_edges {
@@ -1258,73 +1257,47 @@ impl FaceTriangulation {
             .map(|(_, tri)| *tri)
             .collect();
         remove_slivers(&mut tris, &verts, &constraints);
-        let directed: BTreeMap<(usize, usize), usize> = tris
-            .iter()
-            .enumerate()
-            .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
-            .collect();
-        let mut across = vec![[None; 3]; tris.len()];
-        for (t, tri) in tris.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                if !constraints.contains(&edge_key(a, b)) {
-                    across[t][k] = directed.get(&(b, a)).copied();
-                }
-            }
-        }
         FaceTriangulation {
             verts,
             tris,
-            across,
+            constraints,
         }
     }
 
-    /// The regions: triangles connected across non-constraint edges, in order of their first
-    /// triangle.
+    /// The regions: triangles connected across non-constraint edges ([`regions_of`]), with
+    /// their area and a point well inside each.
     fn regions(&self) -> Vec<Region> {
-        let mut region_of = vec![usize::MAX; self.tris.len()];
-        let mut regions = Vec::new();
-        for start in 0..self.tris.len() {
-            if region_of[start] != usize::MAX {
-                continue;
+        let (count, region_of) =
+            regions_of(&self.tris, &self.constraints, &directed_sides(&self.tris));
+        let mut regions: Vec<Region> = (0..count)
+            .map(|_| Region {
+                triangles: Vec::new(),
+                area: 0.0,
+                sample: DVec3::ZERO,
+            })
+            .collect();
+        let mut largest = vec![f64::NEG_INFINITY; count];
+        for (t, tri) in self.tris.iter().enumerate() {
+            let r = region_of[t];
+            let p = tri.map(|v| self.verts[v]);
+            let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+            regions[r].triangles.push(t);
+            regions[r].area += a;
+            if a > largest[r] {
+                largest[r] = a;
+                regions[r].sample = (p[0] + p[1] + p[2]) / 3.0;
             }
-            let id = regions.len();
-            let mut stack = vec![start];
-            region_of[start] = id;
-            let mut members = Vec::new();
-            while let Some(t) = stack.pop() {
-                members.push(t);
-                for o in self.across[t].iter().flatten() {
-                    if region_of[*o] == usize::MAX {
-                        region_of[*o] = id;
-                        stack.push(*o);
-                    }
-                }
-            }
-            members.sort_unstable();
-            regions.push(members);
         }
         regions
-            .into_iter()
-            .map(|triangles| {
-                let mut area = 0.0;
-                let mut best = (f64::NEG_INFINITY, DVec3::ZERO);
-                for &t in &triangles {
-                    let p = self.tris[t].map(|v| self.verts[v]);
-                    let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
-                    area += a;
-                    if a > best.0 {
-                        best = (a, (p[0] + p[1] + p[2]) / 3.0);
-                    }
-                }
-                Region {
-                    triangles,
-                    area,
-                    sample: best.1,
-                }
-            })
-            .collect()
     }
+}
+
+/// Each directed side `(a, b)` of `tris` and the triangle it belongs to.
+fn directed_sides(tris: &[[usize; 3]]) -> BTreeMap<(usize, usize), usize> {
+    tris.iter()
+        .enumerate()
+        .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
+        .collect()
 }
 
 /// Regions of triangles connected across sides that are not constraints: their count and each
@@ -1380,11 +1353,7 @@ fn remove_slivers(
         (twice_area <= DEGENERATE_HEIGHT * l2).then_some(k)
     };
     for _round in 0..4 {
-        let mut directed: BTreeMap<(usize, usize), usize> = tris
-            .iter()
-            .enumerate()
-            .flat_map(|(t, tri)| (0..3).map(move |k| ((tri[k], tri[(k + 1) % 3]), t)))
-            .collect();
+        let mut directed = directed_sides(tris);
         let mut flipped = false;
         for t in 0..tris.len() {
             let Some(k) = degenerate(&tris[t]) else {

@@ -36,7 +36,7 @@ use glam::DVec3;
 use crate::bisect::{bisect, bisect_where_ids};
 use crate::crease::split_creases;
 use crate::grid::{segments, Layout};
-use crate::imprint::{imprint, CutSurface, ImprintSummary};
+use crate::imprint::{imprint, position_key, segment_distance3, CutSurface, ImprintSummary};
 use crate::mesh::{Mesh, MeshError, MeshOptions, Patch, SurfaceFaces, SurfaceId};
 use crate::pairing::pair_triangles;
 use crate::polygon::Polygon;
@@ -100,18 +100,6 @@ pub(crate) fn graded_size(d: f64, max_edge: f64, grading: Grading) -> f64 {
     (d * (grading.ratio - 1.0)).clamp(h_min, max_edge)
 }
 
-/// Distance from point `p` to segment `ab`.
-fn point_segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
-    let ab = b - a;
-    let l2 = ab.length_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    p.distance(a + ab * t)
-}
-
 /// The local element size of a cut surface's triangle: [`graded_size`] of its distance to the
 /// nearest grading line, taken at its nearest corner (exact when the line does not cross the
 /// triangle, which imprinting ensures: contact lines are mesh edges); `max_edge` without lines.
@@ -128,7 +116,7 @@ fn local_size(p: &[DVec3; 3], max_edge: f64, grading: Grading, lines: &[(DVec3, 
     }
     let d = lines
         .iter()
-        .flat_map(|&(a, b)| p.iter().map(move |&q| point_segment_distance(q, a, b)))
+        .flat_map(|&(a, b)| p.iter().map(move |&q| segment_distance3(q, a, b)))
         .fold(f64::INFINITY, f64::min);
     graded_size(d, max_edge, grading)
 }
@@ -265,8 +253,7 @@ fn weld(surface: &SurfaceFaces, verts: &mut Vec<DVec3>) -> Vec<Vec<u32>> {
             f.vertices()
                 .iter()
                 .map(|p| {
-                    let key = (*p + DVec3::ZERO).to_array().map(f64::to_bits);
-                    *index.entry(key).or_insert_with(|| {
+                    *index.entry(position_key(*p)).or_insert_with(|| {
                         verts.push(*p);
                         verts.len() as u32 - 1
                     })
