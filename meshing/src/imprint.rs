@@ -267,15 +267,9 @@ enum Side {
     Outside,
 }
 
+/// Distance from point `p` to segment `ab` in a face's plane.
 fn segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
-    let ab = b - a;
-    let l2 = ab.length_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    p.distance(a + ab * t)
+    segment_distance3(p.extend(0.0), a.extend(0.0), b.extend(0.0))
 }
 
 /// Distance from point `p` to segment `ab` in 3D.
