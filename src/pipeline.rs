@@ -191,6 +191,8 @@ pub struct FormFactorSummary {
     /// What reconciling the stored sampled rows did; None when they were used as computed
     /// (deterministic methods, rows on demand, `--no-reconcile`).
     pub reconciliation: Option<Reconciliation>,
+    /// `--sparse-threshold` dropped every entry: no light passes between patches.
+    pub dropped_all: bool,
 }
 
 /// Power bookkeeping of a solution, per channel, in W (scene units² × W/m²).
@@ -782,7 +784,8 @@ pub fn solve_stage(
 
 /// What makes a solved run produce nothing useful or less than it seems, in words for the
 /// summary and the report: a scene with no light source (no emitting surface, no point light:
-/// every radiosity is zero), and what imprinting could not resolve cleanly
+/// every radiosity is zero), a `--sparse-threshold` that dropped every form factor, and what
+/// imprinting could not resolve cleanly
 /// ([`crate::contacts::warnings`]). Empty when the run is meaningful.
 pub fn lint(scene: &Scene, solved: &Solved) -> Vec<String> {
     let mut said = crate::contacts::warnings(scene, &solved.mesh.imprint);
@@ -791,6 +794,14 @@ pub fn lint(scene: &Scene, solved: &Solved) -> Vec<String> {
         .direct
         .as_ref()
         .map_or(0.0, |d| d.radiated.iter().sum::<f64>());
+    if solved.form_factors.dropped_all {
+        said.push(
+            "--sparse-threshold dropped every form factor: no light passes between patches, so \
+             every value is the emission and the point lights' direct light alone (lower the \
+             threshold)"
+                .to_string(),
+        );
+    }
     if emitted <= 0.0 && lights <= 0.0 {
         said.push(
             "the scene has no light source (no surface emits, no point light): every radiosity \
@@ -1099,5 +1110,7 @@ fn summarize(
         },
         bytes: transport.factors.bytes(),
         reconciliation: transport.reconciliation,
+        dropped_all: matches!(&transport.factors,
+            Factors::Sparse { csr, .. } if csr.nnz() == 0 && csr.dropped() > 0),
     }
 }

@@ -516,3 +516,44 @@ fn contacts_are_cut_and_hidden_parts_reported() {
     let patches = report["patches"].as_array().expect("patches");
     assert!(patches.iter().any(|p| p["surface"] == "crate_bottom"));
 }
+
+/// A camera that sees only the backs of surfaces (the closed cube from outside) and a
+/// `--sparse-threshold` that drops every form factor are said on stderr; the Cornell box with
+/// a threshold that keeps its entries says neither.
+#[test]
+fn a_black_image_and_a_matrix_dropped_whole_are_said() {
+    let dir = common::tempdir();
+    let cube = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json([0.5; 3], [1.0; 3], 0.5),
+    );
+    let run = |args: &[&str]| {
+        let out = dir.path().join("out");
+        let mut all = vec![
+            "solve",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--rays",
+            "64",
+        ];
+        all.extend_from_slice(args);
+        let o = common::run_cli(&all);
+        let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{args:?}: {stderr}");
+        stderr
+    };
+    let stderr = run(&[cube.to_str().unwrap()]);
+    assert!(
+        stderr.contains("sees only the backs of surfaces"),
+        "{stderr}"
+    );
+    let stderr = run(&["--max-edge", "80", "--sparse-threshold", "10"]);
+    assert!(stderr.contains("dropped every form factor"), "{stderr}");
+    let stderr = run(&["--max-edge", "80", "--sparse-threshold", "1e-6"]);
+    assert!(
+        !stderr.contains("dropped every form factor") && !stderr.contains("backs of surfaces"),
+        "{stderr}"
+    );
+}

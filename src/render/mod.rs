@@ -472,6 +472,34 @@ impl<'a> Renderer<'a> {
         &self.trace
     }
 
+    /// Whether the camera sees the mesh only from behind: of a 32 x 32 grid of primary rays,
+    /// some meet the mesh and none a front face (a camera outside a closed room, or normals
+    /// reversed), so the image is black whatever the solution. Costs 1,024 rays.
+    pub fn sees_only_back_faces(&self, camera: &Camera) -> bool {
+        const GRID: u32 = 32;
+        let (mut hits, mut front) = (0u32, 0u32);
+        for j in 0..GRID {
+            for i in 0..GRID {
+                let x = (f64::from(i) + 0.5) / f64::from(GRID) * f64::from(camera.width);
+                let y = (f64::from(j) + 0.5) / f64::from(GRID) * f64::from(camera.height);
+                let ray = camera.ray(x, y);
+                let hit = if self.hidden_prims.is_empty() {
+                    self.trace.closest_hit(&ray, 0.0, f64::INFINITY)
+                } else {
+                    self.trace
+                        .closest_hit_filtered(&ray, 0.0, f64::INFINITY, |p| {
+                            !self.hidden_prims[p as usize]
+                        })
+                };
+                if let Some(h) = hit {
+                    hits += 1;
+                    front += u32::from(h.front);
+                }
+            }
+        }
+        hits > 0 && front == 0
+    }
+
     /// The radiance arriving along `ray` (from its first hit; 0 when it leaves the scene).
     pub fn radiance(&self, ray: &Ray, rng: &mut Pcg32) -> Sample {
         self.trace_tree(ray, rng, None, 0, 1.0)

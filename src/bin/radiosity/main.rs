@@ -808,10 +808,20 @@ fn run_render(
     let mut spheres = scene.spheres.clone();
     spheres.extend(image.spheres.iter().copied());
     spheres.extend(image.sphereflake.iter().flat_map(|f| f.0.iter().copied()));
-    let rendered = render::Renderer::new(scene, solved, *options)?
-        .with_spheres(spheres.clone(), image.max_depth, image.min_weight)?
+    let renderer = render::Renderer::new(scene, solved, *options)?.with_spheres(
+        spheres.clone(),
+        image.max_depth,
+        image.min_weight,
+    )?;
+    let rendered = renderer
         .render(&camera, progress)
         .with_context(|| format!("rendering scene '{}'", scene.name))?;
+    if spheres.is_empty() && renderer.sees_only_back_faces(&camera) {
+        eprintln!(
+            "warning: the camera sees only the backs of surfaces (outside a closed room, or \
+             normals reversed): {stem}.png is black whatever the solution"
+        );
+    }
     let exposure = image
         .exposure
         .unwrap_or_else(|| rendered.image.auto_exposure());
