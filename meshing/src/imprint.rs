@@ -28,11 +28,16 @@
 //!    the solve, the outputs and the vertex averages; their area is reported per surface.
 //! 4. **Grading.** Contact segments that lie inside at least one of the two faces (a block's
 //!    bottom edge on the floor; not the edge where two walls of a room meet edge to edge) are
-//!    the lines the mesh is graded toward (see `subdivide`).
+//!    the lines the mesh is graded toward (see `subdivide`), and so are contacts at a single
+//!    point between surfaces that touch nowhere else (a sphere on a floor).
 //!
 //! | parameter | meaning | default |
 //! |---|---|---|
 //! | `tolerance` | distance treated as contact, relative to the scene's bounding-box diagonal | 1e-6 |
+//! | `grading_levels` | smallest element next to a contact: `max_edge / 2^levels` | 2 |
+//! | `grading_ratio` | growth of element size per layer away from a contact | 1.5 |
+//! | [`ENCLOSURE_RAYS`] | rays of the enclosure test | 64 |
+//! | [`SLIVER`] | narrower visible triangles (in tolerances) are warned about | 10 |
 //!
 //! Each face's own out-of-plane deviation (polygons are planar within 1e-4 of their diameter)
 //! is added to the tolerance when points are tested against its plane. Cut points are exact
