@@ -414,7 +414,13 @@ fn a_scene_without_light_or_version_is_said_to_be_so() {
     ]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "stderr: {stderr}");
-    assert!(!stderr.contains("warning"), "{stderr}");
+    // (Its camera, outside the closed cube, sees only back faces: that is said, and is all.)
+    assert!(
+        !stderr.contains("no light source") && !stderr.contains("version"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.matches("warning").count(), 1, "{stderr}");
+    assert!(stderr.contains("backs of surfaces"), "{stderr}");
 }
 
 /// A crate standing on a floor: the floor is cut around it, the floor under it and the crate's
