@@ -662,11 +662,6 @@ pub(crate) fn imprint(
         }
     }
     let directions = hemisphere_directions();
-    let spacing = if max_edge.is_finite() {
-        max_edge
-    } else {
-        f64::INFINITY
-    };
 
     let mut out: Vec<Option<CutSurface>> = Vec::with_capacity(surfaces.len());
     for (s, _) in surfaces.iter().enumerate() {
@@ -686,7 +681,7 @@ pub(crate) fn imprint(
             partners: &partners[s],
             directions: &directions,
             tol,
-            spacing,
+            spacing: max_edge,
             graded: options.grading_levels > 0,
         };
         let result = cut.run();
