@@ -3,7 +3,8 @@
 
 use crate::scene::Scene;
 
-fn surface_name(scene: &Scene, s: meshing::SurfaceId) -> &str {
+/// The scene's name of surface `s` ("?" for an id the scene does not have).
+pub fn surface_name(scene: &Scene, s: meshing::SurfaceId) -> &str {
     scene
         .surfaces
         .get(s.0 as usize)

@@ -11,15 +11,7 @@ fn solve_writes_ply_and_report_with_contract_keys() {
         &common::closed_cube_json([0.5; 3], [1.0; 3], 0.5),
     );
     let out = dir.path().join("out");
-    let o = common::run_cli(&[
-        "solve",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--rays",
-        "64",
-    ]);
+    let o = common::run_solve(&out, &[scene.to_str().unwrap()]);
     assert!(
         o.status.success(),
         "stderr: {}",
@@ -370,15 +362,7 @@ fn a_scene_without_light_or_version_is_said_to_be_so() {
     assert!(!json.contains("version"), "{json}");
     let scene = common::write(dir.path(), "dark.json", &json);
     let out = dir.path().join("out");
-    let o = common::run_cli(&[
-        "solve",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--rays",
-        "64",
-    ]);
+    let o = common::run_solve(&out, &[scene.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "stderr: {stderr}");
     assert!(stderr.contains("no light source"), "{stderr}");
@@ -403,15 +387,7 @@ fn a_scene_without_light_or_version_is_said_to_be_so() {
         "lit.json",
         &common::closed_cube_json([0.5; 3], [1.0; 3], 0.5),
     );
-    let o = common::run_cli(&[
-        "solve",
-        lit.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--rays",
-        "64",
-    ]);
+    let o = common::run_solve(&out, &[lit.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "stderr: {stderr}");
     // (Its camera, outside the closed cube, sees only back faces: that is said, and is all.)
@@ -464,17 +440,9 @@ fn contacts_are_cut_and_hidden_parts_reported() {
     let scene = common::write(dir.path(), "crate.json", &json);
     let run = |extra: &[&str]| {
         let out = dir.path().join(format!("out{}", extra.len()));
-        let mut args = vec![
-            "solve",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--rays",
-            "64",
-        ];
+        let mut args = vec![scene.to_str().unwrap()];
         args.extend_from_slice(extra);
-        let o = common::run_cli(&args);
+        let o = common::run_solve(&out, &args);
         let stdout = String::from_utf8_lossy(&o.stdout).to_string();
         let stderr = String::from_utf8_lossy(&o.stderr).to_string();
         assert!(o.status.success(), "stderr: {stderr}");
@@ -535,17 +503,7 @@ fn a_black_image_and_a_matrix_dropped_whole_are_said() {
         &common::closed_cube_json([0.5; 3], [1.0; 3], 0.5),
     );
     let run = |args: &[&str]| {
-        let out = dir.path().join("out");
-        let mut all = vec![
-            "solve",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--rays",
-            "64",
-        ];
-        all.extend_from_slice(args);
-        let o = common::run_cli(&all);
+        let o = common::run_solve(&dir.path().join("out"), args);
         let stderr = String::from_utf8_lossy(&o.stderr).to_string();
         assert!(o.status.success(), "{args:?}: {stderr}");
         stderr

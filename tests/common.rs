@@ -39,6 +39,15 @@ pub fn run_cli(args: &[&str]) -> Output {
         .expect("running the radiosity binary")
 }
 
+/// `radiosity solve` into `out`, quietly, with 64 rays per patch and the `extra` arguments
+/// (the scene file among them, or none for the built-in Cornell box).
+pub fn run_solve(out: &Path, extra: &[&str]) -> Output {
+    let out = out.to_str().expect("a UTF-8 path");
+    let mut args = vec!["solve", "--out", out, "--quiet", "--rays", "64"];
+    args.extend_from_slice(extra);
+    run_cli(&args)
+}
+
 /// The unit cube [0,1]^3 as six quads with inward normals, every wall with `reflectance` and
 /// `emission`, as a JSON scene file.
 pub fn closed_cube_json(reflectance: [f64; 3], emission: [f64; 3], max_edge: f64) -> String {

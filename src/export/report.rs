@@ -22,12 +22,6 @@ fn v3(v: glam::DVec3) -> Value {
 
 /// The report's `mesh.imprint`: what imprinting cut, hid (per surface) and graded.
 fn imprint_json(scene: &Scene, m: &meshing::ImprintSummary) -> Value {
-    let name = |s: meshing::SurfaceId| {
-        scene
-            .surfaces
-            .get(s.0 as usize)
-            .map_or_else(String::new, |x| x.name.clone())
-    };
     json!({
         "enabled": m.enabled,
         "tolerance": m.tolerance,
@@ -41,7 +35,7 @@ fn imprint_json(scene: &Scene, m: &meshing::ImprintSummary) -> Value {
         "grading_ratio": m.grading_ratio,
         "hidden_area": m.hidden_area(),
         "hidden": m.hidden.iter().map(|h| json!({
-            "surface": name(h.surface),
+            "surface": crate::contacts::surface_name(scene, h.surface),
             "area": h.area,
             "reason": if h.covered { "covered" } else { "enclosed" },
         })).collect::<Vec<_>>(),
