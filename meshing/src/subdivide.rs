@@ -1,8 +1,9 @@
 //! Uniform subdivision of surfaces into patches no longer than `max_edge`.
 //!
 //! Per surface, after welding vertices at exactly equal positions: if no face edge exceeds
-//! `max_edge` the faces are the patches (triangles and strictly convex quads as they are, other
-//! polygons ear-clipped); else if every face is a strictly convex quad, structured bilinear grids
+//! `max_edge`, nor any diagonal that ear clipping adds to a face other than a triangle or a
+//! strictly convex quad, the faces are the patches (triangles and strictly convex quads as they
+//! are, other polygons ear-clipped); else if every face is a strictly convex quad, structured bilinear grids
 //! whose counts agree across shared edges ([`crate::grid`]); else ear clipping and conforming
 //! longest-edge bisection (Rivara 1984, [`crate::bisect`]), its triangles then paired into
 //! convex quads across shared longest edges where coplanar ([`crate::pairing`]). Surfaces with several faces then have
@@ -168,7 +169,7 @@ const INDEX_LIMIT: u64 = (u32::MAX / 8) as u64;
 /// How a surface is subdivided.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Plan {
-    /// No edge exceeds `max_edge`: faces are patches.
+    /// No edge exceeds `max_edge` (nor a diagonal of ear clipping): faces are patches.
     AsIs,
     /// All faces are strictly convex quads: structured grids.
     Grid,
@@ -179,7 +180,7 @@ enum Plan {
 }
 
 fn plan(surface: &SurfaceFaces, max_edge: f64) -> Plan {
-    if surface.faces.iter().all(|f| f.longest_edge() <= max_edge) {
+    if surface.faces.iter().all(|f| fits_as_is(f, max_edge)) {
         Plan::AsIs
     } else if surface.faces.iter().all(Polygon::is_strictly_convex_quad) {
         Plan::Grid
@@ -190,6 +191,21 @@ fn plan(surface: &SurfaceFaces, max_edge: f64) -> Plan {
 
 fn is_patch_as_is(f: &Polygon) -> bool {
     f.vertices().len() == 3 || f.is_strictly_convex_quad()
+}
+
+/// Whether face `f` needs no subdivision at `max_edge`: no edge longer, and, when it is
+/// ear-clipped (not a patch as it is), no diagonal of its triangles longer either.
+fn fits_as_is(f: &Polygon, max_edge: f64) -> bool {
+    if f.longest_edge() > max_edge {
+        return false;
+    }
+    if is_patch_as_is(f) || f.diameter() <= max_edge {
+        return true;
+    }
+    let v = f.vertices();
+    f.triangulate()
+        .iter()
+        .all(|t| (0..3).all(|k| v[t[k]].distance(v[t[(k + 1) % 3]]) <= max_edge))
 }
 
 /// Estimated patches of one face under `plan` (see the module doc), as f64 to avoid overflow.
