@@ -658,3 +658,23 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
 pub fn parse_json(text: &str, path: &Path, dir: Option<&Path>) -> Result<Scene, SceneError> {
     json::parse_json_scene(text, path, dir)
 }
+
+/// Parses an OBJ scene from `obj_text` as [`load`] reads an `.obj` file (one surface per
+/// `g`/`o` group): `path` names it in errors and warnings, and `mtl` gives the text of each
+/// `mtllib` file by its name as the OBJ writes it (relative to the OBJ file; None: missing,
+/// which is an error naming the `mtllib` line).
+///
+/// # Errors
+/// [`SceneError`] as [`load`] gives for a file.
+pub fn parse_obj(
+    obj_text: &str,
+    path: &Path,
+    mtl: &dyn Fn(&str) -> Option<String>,
+) -> Result<Scene, SceneError> {
+    let read = |name: &str| {
+        mtl(name).ok_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no MTL text of this name")
+        })
+    };
+    obj::obj_scene(obj_text, path, &read)
+}

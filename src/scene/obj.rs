@@ -86,11 +86,23 @@ struct ObjFile {
     path: PathBuf,
     groups: Vec<String>,
     faces: Vec<RawFace>,
-    /// `mtllib` file names with their lines.
-    mtllibs: Vec<(String, usize)>,
+    /// `mtllib` statements.
+    mtllibs: Vec<MtlLib>,
     /// The line of the first `usemtl` of each name, to report unknown names.
     usemtl_lines: HashMap<String, usize>,
 }
+
+/// One `mtllib` statement: the MTL file names it gives, relative to the OBJ file.
+struct MtlLib {
+    /// Everything after `mtllib`, trimmed: the one file name when it holds spaces.
+    whole: String,
+    /// The whitespace-separated names.
+    names: Vec<String>,
+    line: usize,
+}
+
+/// Reads an MTL file named by `mtllib`, given as written (relative to the OBJ file).
+pub(crate) type MtlReader<'a> = &'a dyn Fn(&str) -> std::io::Result<String>;
 
 /// A material read from an MTL file.
 #[derive(Clone, Debug)]
@@ -122,9 +134,31 @@ pub(crate) fn load_obj_scene(path: &Path) -> Result<Scene, SceneError> {
         path: path.to_path_buf(),
         error,
     })?;
+    obj_scene(&text, path, &mtl_files(path))
+}
+
+/// The reader of the MTL files beside the OBJ file `path`.
+fn mtl_files(path: &Path) -> impl Fn(&str) -> std::io::Result<String> + '_ {
+    move |name| read_text(&obj_dir(path).join(name))
+}
+
+/// An OBJ `text` as a scene (one surface per group), its MTL files read by `read_mtl`; `path`
+/// names it in errors and warnings.
+pub(crate) fn obj_scene(
+    text: &str,
+    path: &Path,
+    read_mtl: MtlReader<'_>,
+) -> Result<Scene, SceneError> {
     let mut materials = Vec::new();
     let mut warnings = Vec::new();
-    let surfaces = obj_surfaces(&text, path, Naming::Direct, &mut materials, &mut warnings)?;
+    let surfaces = obj_surfaces_with(
+        text,
+        path,
+        Naming::Direct,
+        &mut materials,
+        &mut warnings,
+        read_mtl,
+    )?;
     if surfaces.is_empty() {
         return Err(SceneError::EmptyScene {
             path: path.to_path_buf(),
@@ -165,6 +199,18 @@ pub(crate) fn obj_surfaces(
     materials: &mut Vec<Material>,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<Surface>, SceneError> {
+    obj_surfaces_with(text, path, naming, materials, warnings, &mtl_files(path))
+}
+
+/// [`obj_surfaces`] with the MTL files read by `read_mtl`.
+fn obj_surfaces_with(
+    text: &str,
+    path: &Path,
+    naming: Naming<'_>,
+    materials: &mut Vec<Material>,
+    warnings: &mut Vec<String>,
+    read_mtl: MtlReader<'_>,
+) -> Result<Vec<Surface>, SceneError> {
     let obj = parse_obj(text, path, warnings)?;
     let fixed_material = match naming {
         Naming::Json {
@@ -175,7 +221,7 @@ pub(crate) fn obj_surfaces(
     let mtl = if fixed_material.is_some() {
         Vec::new()
     } else {
-        load_mtls(&obj, warnings)?
+        load_mtls(&obj, read_mtl, warnings)?
     };
 
     // Surface key of each face: (group, material name or None = the default material).
@@ -582,14 +628,11 @@ fn parse_obj(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<ObjF
                 if names.is_empty() {
                     return Err(syntax(path, line, "mtllib needs a file name".into()));
                 }
-                // Names with spaces are common from some exporters: try the whole rest first.
-                let whole = rest();
-                if names.len() > 1 && obj_dir(path).join(&whole).is_file() {
-                    obj.mtllibs.push((whole, line));
-                } else {
-                    obj.mtllibs
-                        .extend(names.into_iter().map(|n| (n.to_string(), line)));
-                }
+                obj.mtllibs.push(MtlLib {
+                    whole: rest(),
+                    names: names.into_iter().map(str::to_string).collect(),
+                    line,
+                });
             }
             k if IGNORED.contains(&k) => {}
             k if DROPPED.contains(&k) => dropped.add(k, line),
@@ -619,32 +662,58 @@ fn obj_dir(path: &Path) -> PathBuf {
     path.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
-/// Reads every `mtllib` of `obj`, first definition of a name winning.
-fn load_mtls(obj: &ObjFile, warnings: &mut Vec<String>) -> Result<Vec<MtlMaterial>, SceneError> {
+/// Reads every `mtllib` of `obj` with `read_mtl`, first definition of a name winning.
+fn load_mtls(
+    obj: &ObjFile,
+    read_mtl: MtlReader<'_>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<MtlMaterial>, SceneError> {
     let mut out: Vec<MtlMaterial> = Vec::new();
-    for (name, line) in &obj.mtllibs {
-        let file = obj_dir(&obj.path).join(name);
-        let text = read_text(&file).map_err(|error| SceneError::MissingFile {
-            path: obj.path.clone(),
-            line: Some(*line),
-            surface: None,
-            kind: "MTL",
-            file: file.clone(),
-            error,
-        })?;
-        for m in parse_mtl(&text, &file, warnings)? {
-            if out.iter().any(|o| o.name == m.name) {
-                warnings.push(format!(
-                    "{}: material `{}` is defined again; the first definition is used",
-                    file.display(),
-                    m.name
-                ));
-            } else {
-                out.push(m);
+    let dir = obj_dir(&obj.path);
+    for lib in &obj.mtllibs {
+        // Names with spaces are common from some exporters: try the whole rest first.
+        if lib.names.len() > 1 {
+            if let Ok(text) = read_mtl(&lib.whole) {
+                add_mtl(&mut out, &dir.join(&lib.whole), &text, warnings)?;
+                continue;
             }
+        }
+        for name in &lib.names {
+            let file = dir.join(name);
+            let text = read_mtl(name).map_err(|error| SceneError::MissingFile {
+                path: obj.path.clone(),
+                line: Some(lib.line),
+                surface: None,
+                kind: "MTL",
+                file: file.clone(),
+                error,
+            })?;
+            add_mtl(&mut out, &file, &text, warnings)?;
         }
     }
     Ok(out)
+}
+
+/// Parses MTL `text` (of `file`) and adds its materials to `out`, skipping names already there
+/// with a warning.
+fn add_mtl(
+    out: &mut Vec<MtlMaterial>,
+    file: &Path,
+    text: &str,
+    warnings: &mut Vec<String>,
+) -> Result<(), SceneError> {
+    for m in parse_mtl(text, file, warnings)? {
+        if out.iter().any(|o| o.name == m.name) {
+            warnings.push(format!(
+                "{}: material `{}` is defined again; the first definition is used",
+                file.display(),
+                m.name
+            ));
+        } else {
+            out.push(m);
+        }
+    }
+    Ok(())
 }
 
 /// Parses and validates an MTL file: `Kd` in [0, 1), `Ke` >= 0, all finite; `Ks` and `Ns` as
