@@ -14,7 +14,8 @@
 //!
 //! Error: all quantities are computed in f64 relative to a vertex of the polygon, so their
 //! relative error is a few ulps times the condition of the geometry (diameter^2 / area).
-//! Validation costs O(n^2) for n vertices (pairwise edge tests), triangulation O(n^2) to O(n^3).
+//! Validation costs O(n^2) for n vertices (pairwise edge tests; the diameter O(d^2) for d
+//! distinct positions), triangulation O(n^2) to O(n^3).
 
 use glam::{DVec2, DVec3};
 
@@ -262,8 +263,16 @@ fn dedup(vertices: Vec<DVec3>) -> (Vec<DVec3>, Vec<usize>) {
     (kept, original)
 }
 
-/// Largest pairwise vertex distance (O(n^2)).
+/// Largest pairwise vertex distance, over the distinct positions (the same maximum, bit for
+/// bit): O(d^2) for d distinct positions, so a face that lists a few points many times (an
+/// OBJ `f 1 2 3 1 2 3 ...`) costs no more than its positions.
 fn diameter_of(v: &[DVec3]) -> f64 {
+    let mut seen = std::collections::HashSet::with_capacity(v.len());
+    let v: Vec<DVec3> = v
+        .iter()
+        .filter(|p| seen.insert(p.to_array().map(f64::to_bits)))
+        .copied()
+        .collect();
     let mut d2: f64 = 0.0;
     for i in 0..v.len() {
         for j in i + 1..v.len() {
@@ -608,6 +617,25 @@ mod tests {
             matches!(r, Err(PolygonError::SelfIntersecting { .. })),
             "{r:?}"
         );
+    }
+
+    #[test]
+    fn a_triangle_listed_many_times_is_self_intersecting_and_its_diameter_the_triangle_s() {
+        // The fuzz regression `f 1 2 3 1 2 3 ...` of 32,700 corners (three positions): the
+        // diameter is taken over the three distinct positions, not 5e8 pairs.
+        let tri = [DVec3::ZERO, DVec3::X, DVec3::Y];
+        let many: Vec<DVec3> = (0..32_700).map(|k| tri[k % 3]).collect();
+        assert_eq!(diameter_of(&many).to_bits(), 2f64.sqrt().to_bits());
+        assert!(
+            matches!(
+                Polygon::new(many),
+                Err(PolygonError::SelfIntersecting { .. })
+            ),
+            "a repeated loop touches itself"
+        );
+        // Distinct positions: the plain pairwise maximum.
+        let square = [[0.0; 3], [3.0, 0.0, 0.0], [3.0, 4.0, 0.0], [0.0, 4.0, 0.0]];
+        assert_eq!(poly(&square).unwrap().diameter(), 5.0);
     }
 
     #[test]
