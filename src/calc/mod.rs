@@ -40,6 +40,10 @@ pub use output::{Check, Compliance, Stats};
 /// error before anything is allocated).
 pub const MAX_POINTS: usize = 1_000_000;
 
+/// Most points the calculation objects of one scene may have together (a scene file of a few
+/// hundred bytes must not allocate gigabytes).
+pub const MAX_SCENE_POINTS: usize = 4 * MAX_POINTS;
+
 /// The scalar that statistics and targets use: the Rec. 709 luminance weighting of an RGB
 /// value ([`Rgb::luminance`]).
 pub fn scalar(v: Rgb) -> f64 {

@@ -17,7 +17,7 @@ use super::{
     check_material, check_unique_names, CameraSpec, Material, Optics, PointLight, Scene,
     SceneError, SpecularSphere, Surface,
 };
-use crate::calc::{CalcError, Calculation, GridSpec, Target};
+use crate::calc::{CalcError, Calculation, GridSpec, Target, MAX_SCENE_POINTS};
 use crate::color::Rgb;
 use crate::trace::{Sphere, MAX_COORDINATE};
 use meshing::sphere::{tessellate, MAX_SEGMENTS, MIN_SEGMENTS};
@@ -400,6 +400,7 @@ pub(crate) fn parse_json_scene(
     }
     let mut warnings = Vec::new();
     let mut surfaces = Vec::with_capacity(file.surfaces.len());
+    let mut sphere_faces = 0;
     for s in file.surfaces {
         let found: Vec<String> = [
             ("polygon", s.polygon.is_some()),
@@ -456,7 +457,13 @@ pub(crate) fn parse_json_scene(
             });
         };
         if let Some(sphere) = s.sphere {
-            surfaces.push(sphere_surface(path, s.name, material, &sphere)?);
+            surfaces.push(sphere_surface(
+                path,
+                s.name,
+                material,
+                &sphere,
+                &mut sphere_faces,
+            )?);
             continue;
         }
         let (polys, indexed) = match (s.polygon, s.faces) {
@@ -572,6 +579,7 @@ fn calculations(
     metres_per_unit: f64,
 ) -> Result<Vec<Calculation>, SceneError> {
     let mut out: Vec<Calculation> = Vec::with_capacity(files.len());
+    let mut total = 0;
     for c in files {
         let err = |error: CalcError| SceneError::InvalidCalculation {
             path: path.to_path_buf(),
@@ -634,6 +642,17 @@ fn calculations(
                 ),
             });
         }
+        total += calc.points.len();
+        if total > MAX_SCENE_POINTS {
+            return Err(SceneError::CalculationShape {
+                path: path.to_path_buf(),
+                name: c.name.clone(),
+                reason: format!(
+                    "with this object the calculations of the scene hold {total} points, over \
+                     the limit of {MAX_SCENE_POINTS} per scene"
+                ),
+            });
+        }
         calc.two_sided = c.two_sided;
         if let Some(mf) = c.maintenance_factor {
             calc = calc.with_maintenance_factor(mf).map_err(err)?;
@@ -652,12 +671,14 @@ fn calculations(
 }
 
 /// The surface of a JSON `sphere`: its tessellation ([`meshing::sphere::tessellate`]), each face
-/// validated like any polygon.
+/// validated like any polygon. `faces` counts the faces of the scene's spheres so far, checked
+/// against [`super::MAX_SPHERE_FACES`] before tessellating.
 fn sphere_surface(
     path: &Path,
     name: String,
     material: usize,
     spec: &SphereFile,
+    faces: &mut usize,
 ) -> Result<Surface, SceneError> {
     let err = |reason: String| SceneError::InvalidSphere {
         path: path.to_path_buf(),
@@ -686,6 +707,15 @@ fn sphere_surface(
         return Err(err(format!(
             "segments {} must be even and within {MIN_SEGMENTS}..={MAX_SEGMENTS}",
             spec.segments
+        )));
+    }
+    *faces += (spec.segments as usize).pow(2) / 2;
+    if *faces > super::MAX_SPHERE_FACES {
+        return Err(err(format!(
+            "with this sphere the spheres of the scene tessellate into {} faces, over the \
+             limit of {} (use fewer segments)",
+            *faces,
+            super::MAX_SPHERE_FACES
         )));
     }
     let mut faces = Vec::new();
@@ -772,7 +802,7 @@ fn json_error(path: &Path, e: &serde_json::Error) -> SceneError {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{SpecularError, DEFAULT_IOR};
+    use crate::scene::{SpecularError, DEFAULT_IOR, MAX_SPHERE_FACES};
     use meshing::PolygonError;
 
     fn parse(text: &str) -> Result<Scene, SceneError> {
@@ -821,6 +851,57 @@ mod tests {
             parse(&scene(r#"{"centre": [0, 0, 0], "radius": 1}"#)),
             Err(SceneError::UnknownKey { line: 1, ref key, .. }) if key == "centre"
         ));
+    }
+
+    #[test]
+    fn sphere_faces_and_calculation_points_have_a_scene_budget() {
+        // Found by fuzzing's budget: a few hundred bytes asked for gigabytes.
+        let sphere = |k: usize, segments: u32| {
+            format!(
+                r#"{{"name": "s{k}", "material": "w", "sphere": {{"center": [{k}, 0, 0], "radius": 0.25, "segments": {segments}}}}}"#
+            )
+        };
+        // One sphere at the largest segments fits exactly, as do 1024 at the default 32.
+        let s = parse(&with_surfaces(&sphere(0, 1024))).unwrap();
+        assert_eq!(s.surfaces[0].faces.len(), MAX_SPHERE_FACES);
+        let many: Vec<String> = (0..1024).map(|k| sphere(k, 32)).collect();
+        let s = parse(&with_surfaces(&many.join(","))).unwrap();
+        assert_eq!(s.surfaces.len(), 1024);
+        // One more face is refused before tessellating, naming the sphere that overflows.
+        let over = [sphere(0, 1024), sphere(1, 4)].join(",");
+        match parse(&with_surfaces(&over)).unwrap_err() {
+            SceneError::InvalidSphere {
+                surface, reason, ..
+            } => {
+                assert_eq!(surface, "s1");
+                assert!(reason.contains("524296 faces"), "{reason}");
+            }
+            other => panic!("expected InvalidSphere, got {other:?}"),
+        }
+
+        // Calculation grids of 1e6 points each: four fit, the fifth is refused by name.
+        let grid = |k: usize| {
+            format!(
+                r#"{{"name": "g{k}", "grid": {{"polygon": [[0,0,0],[1000,0,0],[1000,1000,0],[0,1000,0]], "spacing": 1}}}}"#
+            )
+        };
+        let scene = |n: usize| {
+            let grids: Vec<String> = (0..n).map(grid).collect();
+            format!(
+                r#"{{ "version": 1, {MATS}, "surfaces": [{FLOOR}], "calculations": [{}] }}"#,
+                grids.join(",")
+            )
+        };
+        let s = parse(&scene(4)).unwrap();
+        let points: usize = s.calculations.iter().map(|c| c.points.len()).sum();
+        assert_eq!(points, MAX_SCENE_POINTS);
+        match parse(&scene(5)).unwrap_err() {
+            SceneError::CalculationShape { name, reason, .. } => {
+                assert_eq!(name, "g4");
+                assert!(reason.contains("5000000 points"), "{reason}");
+            }
+            other => panic!("expected CalculationShape, got {other:?}"),
+        }
     }
 
     #[test]

@@ -45,7 +45,7 @@
 //! | `surfaces[].polygon` | one planar simple polygon, counter-clockwise seen from the front | — |
 //! | `surfaces[].faces` | several such polygons forming one surface | — |
 //! | `surfaces[].obj` | OBJ path relative to the JSON file; all its faces form this surface | — |
-//! | `surfaces[].sphere` | `{"center", "radius", "segments"}`: an analytic sphere for rays, tessellated (`segments` around, even, 4..=1024) for the radiosity pass | segments 32 |
+//! | `surfaces[].sphere` | `{"center", "radius", "segments"}`: an analytic sphere for rays, tessellated (`segments` around, even, 4..=1024; `segments^2 / 2` faces, at most [`MAX_SPHERE_FACES`] for all spheres of a scene) for the radiosity pass | segments 32 |
 //! | `lights[]` | point lights `{"position", "intensity", "distribution", "aim"}`, intensity W/sr (photometric: cd) per channel (a number or `[r, g, b]`), >= 0; `distribution` `"isotropic"` (default) or `"cosine"` (`I cos(theta)` about the unit-length-normalised `aim`, required for it) | none |
 //! | `luminaires[]` | photometric scenes: `{"name", "file" (.ies or .ldt, relative to the scene file), "position", "nadir" ([0,0,-1]), "c0" ([1,0,0]), "multiplier" (1), "flux" (lm, rescales the file), "maintenance_factor" (1), "group", "near_field" (false, true or n), "size" ([length, width] m), "color" ([1,1,1], normalised to luminance 1), "tilt" (degrees, for TILT tables)}`; see [`luminaire`] | none |
 //! | `meshing.max_edge` | longest patch edge, scene units, finite and > 0 | none (caller decides) |
@@ -56,7 +56,7 @@
 //! | `camera.width`, `camera.height` | image size in pixels, each in 1..=16384 | 512, 512 |
 //! | `spheres[]` | render-only spheres `{"center", "radius", "mirror", "transmission", "ior", "specular", "shininess"}` (no diffuse part) | none |
 //! | `length_unit` | the unit of coordinates: `m`, `cm`, `mm`, `ft`, `in` (used by automatic grid spacing) | `m` |
-//! | `calculations[]` | virtual receivers (`crate::calc`): `{"name", "points": [{"position", "normal"}]}` or `{"name", "grid": {"polygon", "spacing": L or "auto", "border"}}`, with optional `two_sided`, `target: {"avg", "min", "u0"}`, `maintenance_factor` in (0, 1] | none |
+//! | `calculations[]` | virtual receivers (`crate::calc`): `{"name", "points": [{"position", "normal"}]}` or `{"name", "grid": {"polygon", "spacing": L or "auto", "border"}}`, with optional `two_sided`, `target: {"avg", "min", "u0"}`, `maintenance_factor` in (0, 1]; at most `calc::MAX_POINTS` points each and `calc::MAX_SCENE_POINTS` together | none |
 //!
 //! Per channel, `reflectance + mirror + transmission <= 1` is checked at load ([`Optics`]);
 //! the radiosity pass sees `reflectance` alone (mirrors and glass are diffuse and opaque
@@ -402,6 +402,12 @@ pub struct CameraSpec {
 
 /// Largest image side a scene file may ask for.
 pub const MAX_IMAGE_SIDE: u32 = 16384;
+
+/// Most faces the `sphere` surfaces of one scene may tessellate into together: one sphere at
+/// the largest `segments` (1024 around, 512 bands), or 1024 at the default 32 (a scene file
+/// of a few hundred bytes must not allocate gigabytes; no more patches than this fit the
+/// default patch budget of the command line anyway).
+pub const MAX_SPHERE_FACES: usize = 524_288;
 
 impl CameraSpec {
     /// Why this camera is unusable, or None.
