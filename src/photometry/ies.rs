@@ -702,6 +702,7 @@ fn table_error(path: &Path, error: TableError, table: &Table) -> PhotometryError
     let (line, field) = match &error {
         TableError::NotAscending { which, .. }
         | TableError::AngleRange { which, .. }
+        | TableError::AngleStep { which, .. }
         | TableError::Empty { which } => {
             if *which == "vertical" {
                 vertical

@@ -47,6 +47,16 @@ use glam::DVec3;
 /// luminaire's total flux.
 pub const FLUX_TOLERANCE: f64 = 1e-13;
 
+/// Largest intensity a table may hold, cd: six orders of magnitude above the brightest
+/// searchlights (~1e9 cd), and small enough that every integral of the table stays finite in
+/// f64 (a file of 1e308 cd gave a NaN flux).
+pub const MAX_CANDELA: f64 = 1e15;
+
+/// Smallest step between successive tabulated angles, degrees: far below any measured table,
+/// and wide enough that the closed-form cell integrals do not overflow (a step of 1e-300
+/// degrees divides a jump in intensity by 1e-302 radians).
+pub const MIN_ANGLE_STEP_DEG: f64 = 1e-3;
+
 /// The photometric coordinate system of a table (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PhotometricType {
@@ -245,13 +255,19 @@ pub enum TableError {
     },
     #[error("no {which} angles")]
     Empty { which: &'static str },
+    #[error("{which} angles {prev} and {next} are closer than {min} degrees", min = MIN_ANGLE_STEP_DEG)]
+    AngleStep {
+        which: &'static str,
+        prev: f64,
+        next: f64,
+    },
     #[error("{got} candela values for {horizontal} x {vertical} angles")]
     Shape {
         got: usize,
         horizontal: usize,
         vertical: usize,
     },
-    #[error("candela value {value} (horizontal {horizontal}, vertical {vertical}) must be finite and >= 0")]
+    #[error("candela value {value} (horizontal {horizontal}, vertical {vertical}) must be finite and in [0, {max:e}]", max = MAX_CANDELA)]
     Candela {
         value: f64,
         horizontal: f64,
@@ -370,7 +386,7 @@ impl Photometry {
         }
         for (h, row) in horizontal.iter().zip(candela) {
             for (v, &value) in vertical.iter().zip(row) {
-                if !(value.is_finite() && value >= 0.0) {
+                if !(value.is_finite() && (0.0..=MAX_CANDELA).contains(&value)) {
                     return Err(TableError::Candela {
                         value,
                         horizontal: *h,
@@ -693,6 +709,15 @@ fn check_ascending(which: &'static str, a: &[f64]) -> Result<(), TableError> {
             });
         }
     }
+    for w in a.windows(2) {
+        if w[1] - w[0] < MIN_ANGLE_STEP_DEG {
+            return Err(TableError::AngleStep {
+                which,
+                prev: w[0],
+                next: w[1],
+            });
+        }
+    }
     Ok(())
 }
 
@@ -933,6 +958,77 @@ mod tests {
         let v: Vec<f64> = (0..=n).map(|j| j as f64 * step).collect();
         let c: Vec<f64> = v.iter().map(|g| 1000.0 * g.to_radians().cos()).collect();
         Photometry::from_table(PhotometricType::C, Symmetry::Rotational, &[0.0], &v, &[c]).unwrap()
+    }
+
+    #[test]
+    fn intensities_and_angle_steps_that_would_overflow_are_refused() {
+        // Found by fuzzing: 1e308 cd (finite) gave a NaN flux.
+        let v = [0.0, 45.0, 90.0];
+        let table = |peak: f64| [vec![peak, 0.5 * peak, 0.0]];
+        let e = Photometry::from_table(
+            PhotometricType::C,
+            Symmetry::Rotational,
+            &[0.0],
+            &v,
+            &table(1e308),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, TableError::Candela { value, .. } if value == 1e308),
+            "{e}"
+        );
+        // The largest allowed intensity integrates to a finite flux, MAX_CANDELA times the
+        // flux of the same shape at 1 cd (the flux is linear in the table).
+        let p = Photometry::from_table(
+            PhotometricType::C,
+            Symmetry::Rotational,
+            &[0.0],
+            &v,
+            &table(MAX_CANDELA),
+        )
+        .unwrap();
+        let q = Photometry::from_table(
+            PhotometricType::C,
+            Symmetry::Rotational,
+            &[0.0],
+            &v,
+            &table(1.0),
+        )
+        .unwrap();
+        assert!(p.flux().is_finite());
+        assert!(
+            (p.flux() / (MAX_CANDELA * q.flux()) - 1.0).abs() < 1e-14,
+            "{}",
+            p.flux()
+        );
+        // Steps below MIN_ANGLE_STEP_DEG (a jump over 1e-300 degrees made s = dI / dtheta
+        // infinite) are refused, at the step itself.
+        let e = Photometry::from_table(
+            PhotometricType::C,
+            Symmetry::Rotational,
+            &[0.0],
+            &[0.0, 1e-300, 90.0],
+            &[vec![1000.0, 0.0, 0.0]],
+        )
+        .unwrap_err();
+        assert_eq!(
+            e,
+            TableError::AngleStep {
+                which: "vertical",
+                prev: 0.0,
+                next: 1e-300
+            }
+        );
+        let ok = [0.0, MIN_ANGLE_STEP_DEG, 90.0];
+        let p = Photometry::from_table(
+            PhotometricType::C,
+            Symmetry::Rotational,
+            &[0.0],
+            &ok,
+            &[vec![1000.0, 0.0, 0.0]],
+        )
+        .unwrap();
+        assert!(p.flux().is_finite() && p.flux() > 0.0);
     }
 
     #[test]
