@@ -41,3 +41,5 @@ mod calc;
 mod contacts;
 // Luminaires from IES and EULUMDAT files against closed forms; units; the near field.
 mod luminaires;
+// The kept fuzz corpus and regression inputs replayed: no panic, finite photometry.
+mod fuzz_corpus;

@@ -132,6 +132,9 @@ fn quad() -> impl Strategy<Value = Vec<DVec2>> {
         .prop_map(|v| v.into_iter().map(|(x, y)| DVec2::new(x, y)).collect())
 }
 
+/// An undirected edge by the bits of its end points.
+type EdgeKey = ([u64; 3], [u64; 3]);
+
 fn key(p: DVec3) -> [u64; 3] {
     (p + DVec3::ZERO).to_array().map(f64::to_bits)
 }
@@ -203,7 +206,7 @@ fn check_mesh(p: &Polygon, mesh: &Mesh, max_edge: f64) -> Result<Measured, TestC
 
     // T-junctions: a mesh vertex strictly inside a patch edge.
     let tol = T_TOLERANCE * diameter;
-    let mut edges: HashMap<([u64; 3], [u64; 3]), (u32, DVec3, DVec3)> = HashMap::new();
+    let mut edges: HashMap<EdgeKey, (u32, DVec3, DVec3)> = HashMap::new();
     for l in &loops {
         for k in 0..l.len() {
             let (a, b) = (l[k], l[(k + 1) % l.len()]);
@@ -341,7 +344,8 @@ fn the_checks_reject_a_t_junction_and_pass_its_conforming_fix() {
             })
             .collect();
         let n = patches.len() as u32;
-        Mesh::new(vertices.clone(), patches, vec![0..n])
+        let one_surface = std::iter::once(0..n).collect();
+        Mesh::new(vertices.clone(), patches, one_surface)
     };
     let t_junction = mesh(&[[0, 2, 3], [0, 1, 4], [1, 2, 4]]);
     let e = check_mesh(&square, &t_junction, f64::INFINITY)
