@@ -8,6 +8,7 @@
 //! from [`light`] sources: emitting surfaces, point lights and luminaires read by
 //! [`photometry`] (IES LM-63, EULUMDAT).
 
+pub mod batch;
 pub mod calc;
 pub mod color;
 pub mod contacts;

@@ -920,11 +920,25 @@ pub fn solve_scene(
     timings.solve = t.elapsed().as_secs_f64();
 
     let post = post_process(&meshed, method.as_ref(), &transport, &shot, &solution);
+    let solver_name = solver.name();
     // F and the method borrow the mesh, which the result takes.
     drop(transport);
     drop(method);
+    let mut solved = assemble(meshed, post, shot, solution, solver_name);
     timings.total = t_all.elapsed().as_secs_f64();
-    Ok(Solved {
+    solved.timings = timings;
+    Ok(solved)
+}
+
+/// A [`Solved`] from the stages' outputs (timings zero: the caller sets them).
+pub fn assemble(
+    meshed: Meshed,
+    post: PostProcessed,
+    shot: FirstShot,
+    solution: Solution,
+    solver_name: &'static str,
+) -> Solved {
+    Solved {
         radiosity: solution.radiosity.clone(),
         irradiance: post.irradiance,
         radiosity_std_error: post.radiosity_std_error,
@@ -933,15 +947,15 @@ pub fn solve_scene(
         vertex_irradiance: post.vertex_irradiance,
         direct: shot.direct,
         form_factors: post.form_factors,
-        solver_name: solver.name(),
+        solver_name,
         energy: post.energy,
         solution,
-        timings,
+        timings: Timings::default(),
         mesh: meshed.mesh,
         max_edge: meshed.max_edge,
         reflectance: meshed.reflectance,
         emission: meshed.emission,
-    })
+    }
 }
 
 /// What post-processing derives from a solution.

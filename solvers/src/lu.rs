@@ -421,10 +421,30 @@ impl Solver for LuSolver {
         let start = Instant::now();
         check_operator_finite(problem)?;
         let factors = self.factor(problem)?;
+        let mut solution = self.solve_factored(&factors, problem)?;
+        // A direct solve has one "iteration"; the observer may not stop it, only watch.
+        let _ = observer.on_iteration(1, solution.residual);
+        solution.elapsed = start.elapsed();
+        Ok(solution)
+    }
+}
+
+impl LuSolver {
+    /// Solves `problem` with factors made by [`LuSolver::factor`] of a problem with the same
+    /// F and reflectance (any emission): one forward and back substitution per distinct
+    /// channel, and the true residual of the result (for many source terms on one system:
+    /// batch light scenes). `elapsed` covers the substitutions and the residual only.
+    ///
+    /// # Errors
+    /// [`SolveError::NonFinite`] for a non-finite result.
+    pub fn solve_factored(
+        &self,
+        factors: &LuFactors,
+        problem: &Problem<'_>,
+    ) -> Result<Solution, SolveError> {
+        let start = Instant::now();
         let radiosity = factors.solve(problem.emission)?;
         let residual = true_residual(problem, &radiosity);
-        // A direct solve has one "iteration"; the observer may not stop it, only watch.
-        let _ = observer.on_iteration(1, residual);
         let notes = vec![
             format!(
                 "LU with partial pivoting: {} factorization(s) for 3 channels, {:.1} MiB of factors",

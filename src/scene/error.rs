@@ -276,6 +276,15 @@ pub enum SceneError {
         reason: String,
     },
 
+    /// A `group` key (a lighting group of a light, surface or luminaire) is unusable.
+    #[error("{}: {owner}: group `{group}`: {reason}", path.display())]
+    InvalidGroup {
+        path: PathBuf,
+        owner: String,
+        group: String,
+        reason: String,
+    },
+
     /// An OBJ vertex has a NaN or infinite coordinate.
     #[error("{}: vertex has a non-finite coordinate", loc(path, Some(*line)))]
     NonFiniteVertex { path: PathBuf, line: usize },

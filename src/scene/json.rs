@@ -181,6 +181,8 @@ struct LightFile {
     distribution: Option<String>,
     #[serde(default)]
     aim: Option<[f64; 3]>,
+    #[serde(default)]
+    group: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -224,6 +226,8 @@ struct SurfaceFile {
     faces: Option<Vec<Vec<[f64; 3]>>>,
     obj: Option<String>,
     sphere: Option<SphereFile>,
+    #[serde(default)]
+    group: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -322,6 +326,7 @@ pub(crate) fn parse_json_scene(
     };
 
     let mut lights = Vec::with_capacity(file.lights.len());
+    let mut light_groups = Vec::with_capacity(file.lights.len());
     for (index, l) in file.lights.into_iter().enumerate() {
         let bad = |reason: String| SceneError::InvalidLight {
             path: p(),
@@ -352,6 +357,11 @@ pub(crate) fn parse_json_scene(
                 )));
             }
         };
+        if let Some(g) = &l.group {
+            light_groups.push(Some(super::check_group(path, &format!("lights[{index}]"), g)?));
+        } else {
+            light_groups.push(None);
+        }
         let light = PointLight {
             position: DVec3::from_array(l.position),
             intensity: l.intensity.rgb(),
@@ -400,8 +410,17 @@ pub(crate) fn parse_json_scene(
     }
     let mut warnings = Vec::new();
     let mut surfaces = Vec::with_capacity(file.surfaces.len());
+    let mut surface_groups: Vec<Option<String>> = Vec::with_capacity(file.surfaces.len());
+    let mut pending_group: Option<String> = None;
     let mut sphere_faces = 0;
     for s in file.surfaces {
+        // Every surface made from this entry (an OBJ's several) takes its group.
+        let group = match &s.group {
+            Some(g) => Some(super::check_group(path, &format!("surface `{}`", s.name), g)?),
+            None => None,
+        };
+        surface_groups.resize(surfaces.len(), pending_group.take());
+        pending_group = group;
         let found: Vec<String> = [
             ("polygon", s.polygon.is_some()),
             ("faces", s.faces.is_some()),
@@ -491,6 +510,7 @@ pub(crate) fn parse_json_scene(
         }
         surfaces.push(Surface::new(s.name, material, faces));
     }
+    surface_groups.resize(surfaces.len(), pending_group);
     check_unique_names(path, &surfaces)?;
     super::check_coordinates(path, &surfaces)?;
 
@@ -564,6 +584,10 @@ pub(crate) fn parse_json_scene(
         metres_per_unit,
         length_unit: file.length_unit,
         calculations,
+        groups: super::SourceGroups {
+            lights: light_groups,
+            surfaces: surface_groups,
+        },
         source: None,
         warnings,
     };

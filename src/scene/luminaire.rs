@@ -371,7 +371,14 @@ pub(crate) fn luminaires(
             photometry,
             factor,
             color,
-            group: l.group.clone(),
+            group: match &l.group {
+                Some(g) => Some(super::check_group(
+                    path,
+                    &format!("luminaires[{index}] `{}`", l.name),
+                    g,
+                )?),
+                None => None,
+            },
             points,
             near_field,
             opening_m,

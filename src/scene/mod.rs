@@ -447,6 +447,56 @@ impl CameraSpec {
     }
 }
 
+/// Lighting groups (the "light scenes" of batch runs, `crate::batch`): the group of each point
+/// light and of each surface's emission, None for a source in no group. Either vector may be
+/// shorter than `lights` or `surfaces` (built-in and OBJ scenes have none): a missing entry is
+/// None.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SourceGroups {
+    /// Per [`Scene::lights`] entry.
+    pub lights: Vec<Option<String>>,
+    /// Per [`Scene::surfaces`] entry.
+    pub surfaces: Vec<Option<String>>,
+}
+
+impl SourceGroups {
+    /// The group of point light `i`.
+    pub fn light(&self, i: usize) -> Option<&str> {
+        self.lights.get(i).and_then(|g| g.as_deref())
+    }
+
+    /// The group of surface `i`'s emission.
+    pub fn surface(&self, i: usize) -> Option<&str> {
+        self.surfaces.get(i).and_then(|g| g.as_deref())
+    }
+}
+
+/// Longest lighting-group name.
+pub const MAX_GROUP_NAME: usize = 128;
+
+/// A `group` value checked: non-empty, at most [`MAX_GROUP_NAME`] characters, no control
+/// characters (it names folders and CSV columns of batch runs).
+pub(crate) fn check_group(path: &Path, owner: &str, group: &str) -> Result<String, SceneError> {
+    let reason = if group.trim().is_empty() {
+        Some("is empty")
+    } else if group.chars().count() > MAX_GROUP_NAME {
+        Some("is longer than 128 characters")
+    } else if group.chars().any(char::is_control) {
+        Some("holds a control character")
+    } else {
+        None
+    };
+    match reason {
+        Some(r) => Err(SceneError::InvalidGroup {
+            path: path.to_path_buf(),
+            owner: owner.to_string(),
+            group: group.to_string(),
+            reason: r.to_string(),
+        }),
+        None => Ok(group.to_string()),
+    }
+}
+
 /// A loaded, validated scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
@@ -472,6 +522,9 @@ pub struct Scene {
     pub length_unit: Option<String>,
     /// Calculation points and grids (scene key `calculations`, JSON only), validated.
     pub calculations: Vec<crate::calc::Calculation>,
+    /// The lighting groups of point lights and emitting surfaces (scene keys `lights[].group`,
+    /// `surfaces[].group`; luminaires carry theirs in [`Luminaire::group`]).
+    pub groups: SourceGroups,
     /// The file it was loaded from (None for the built-in scene).
     pub source: Option<PathBuf>,
     /// Recoverable oddities met while loading (skipped zero-area OBJ faces, ignored OBJ
@@ -496,6 +549,7 @@ impl Scene {
             metres_per_unit: 1.0,
             length_unit: None,
             calculations: Vec::new(),
+            groups: SourceGroups::default(),
             source: None,
             warnings: Vec::new(),
         }

@@ -22,6 +22,7 @@ use radiosity::render::{self, Accel, RenderMode, RenderOptions};
 use radiosity::scene::{self, Scene};
 use radiosity::solvers::{SolverKind, SolverOptions};
 
+mod batch;
 mod bench;
 mod signals;
 
@@ -59,6 +60,10 @@ enum Command {
     /// symmetry, angles, peak intensity, opening, and the integrated flux against the file's
     /// own lumens.
     Photometry(PhotometryArgs),
+    /// Lighting-design batch runs from a manifest: many variants (lighting schemes, finishes,
+    /// settings) of each scene, factored once; resumable, sharded, or on Slurm (`--slurm`);
+    /// `batch merge DIR... --out M` merges shard folders.
+    Batch(batch::BatchArgs),
     /// Write Haines' sphereflake benchmark scene (SPD "balls": 7381 spheres at level 4, three
     /// point lights) as a JSON scene file.
     Sphereflake(SphereflakeArgs),
@@ -520,6 +525,10 @@ fn main() -> ExitCode {
         Some(Command::Validate(args)) => done(run_validate(&args)),
         Some(Command::Photometry(args)) => done(run_photometry(&args)),
         Some(Command::Sphereflake(args)) => done(run_sphereflake(&args)),
+        Some(Command::Batch(args)) => batch::run_batch(&args).map(|o| match o {
+            batch::BatchOutcome::Done => Outcome::Done,
+            batch::BatchOutcome::NotConverged(m) => Outcome::NotConverged(m),
+        }),
     };
     match result {
         Ok(Outcome::Done) => ExitCode::SUCCESS,

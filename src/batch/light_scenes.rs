@@ -1,0 +1,450 @@
+//! Light scenes by superposition: factor once, solve once per lighting group, and any scheme
+//! of group levels is a weighted sum of the group solutions.
+//!
+//! The radiosity system `(I - rho F) B = S` is linear in its source term, and
+//! `S = E + rho H_pt` is a sum over sources. With `S_g` the source term of group `g` (its
+//! emitting surfaces, point lights and luminaires; one more group for the ungrouped sources),
+//! `B_g = (I - rho F)^-1 S_g` and a scheme with level `w_g` per group has
+//! `B = sum_g w_g B_g` — exactly, not approximately: so are H, the per-vertex values, the first
+//! shot, the energy balance and every calculation point's direct and indirect value (their
+//! sampling is linear in B and in the sources). Errors combine as bounds:
+//! - the relative residual of the sum is bounded by
+//!   `max_c sum_g w_g ||r_g||_2 / ||sum_g w_g S_g||_2` (reported as a residual bound),
+//! - standard errors add as `sum_g w_g sigma_g` (the group estimates share rays and streams,
+//!   so they are taken as fully correlated: conservative).
+//!
+//! Reflectance variants (finishes) reuse the mesh, the BVH and F and solve again; with the LU
+//! solver one factorisation per finish serves every group (multiple right-hand sides).
+
+use std::time::Instant;
+
+use solvers::{LuFactors, LuSolver, Problem, ResidualMeasure, Solution, SolverKind};
+
+use crate::calc::{CalculationResult, PointValue};
+use crate::color::Rgb;
+use crate::light::DirectLight;
+use crate::pipeline::{self, EnergyBalance, Meshed, NoProgress, PipelineError, Solved};
+use crate::scene::Scene;
+use crate::trace::{Accel, TraceMesh, Tracer};
+
+use super::manifest::{scene_groups, Finish, Scheme, Settings};
+
+/// One group's solution on one finish.
+pub struct GroupSolution {
+    /// The group; None for the sources in no group.
+    pub group: Option<String>,
+    pub solved: Solved,
+    /// Values at the scene's calculation objects from this group alone.
+    pub calculations: Vec<CalculationResult>,
+    /// `||S_g||_2` per channel: the source term's norm (for the combined residual bound).
+    pub source_norm: Rgb,
+    /// Seconds of this group's first shot and solve, and of its calculation points.
+    pub solve_seconds: f64,
+    pub calc_seconds: f64,
+}
+
+/// Every group's solution of one (scene, settings, finish).
+pub struct LightScenes {
+    pub groups: Vec<GroupSolution>,
+    /// Seconds of the LU factorisation shared by the groups (0 for other solvers).
+    pub factor_seconds: f64,
+}
+
+/// Seconds of the shared stages of one (scene, settings) unit.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SharedTimings {
+    pub mesh: f64,
+    pub form_factors: f64,
+}
+
+/// The scene with a finish's reflectances.
+pub fn apply_finish(scene: &Scene, finish: &Finish) -> Scene {
+    let mut out = scene.clone();
+    for &(m, rho) in &finish.reflectance {
+        out.materials[m].reflectance = rho;
+    }
+    out
+}
+
+/// The lighting groups of a scene in solve order: named groups sorted, then the ungrouped
+/// sources (None) if any; a scene without sources has the one empty group None.
+pub fn solve_groups(scene: &Scene) -> Vec<Option<String>> {
+    let (named, ungrouped) = scene_groups(scene);
+    let mut out: Vec<Option<String>> = named.into_iter().map(Some).collect();
+    if ungrouped || out.is_empty() {
+        out.push(None);
+    }
+    out
+}
+
+/// The scene with only the point lights and luminaires of `group`, and a mask of the surfaces
+/// whose emission belongs to it.
+fn restrict(scene: &Scene, group: Option<&str>) -> (Scene, Vec<bool>) {
+    let mut out = scene.clone();
+    let keep_light: Vec<bool> = (0..scene.lights.len())
+        .map(|i| scene.groups.light(i) == group)
+        .collect();
+    out.lights = scene
+        .lights
+        .iter()
+        .zip(&keep_light)
+        .filter(|(_, k)| **k)
+        .map(|(l, _)| *l)
+        .collect();
+    out.groups.lights = vec![group.map(str::to_string); out.lights.len()];
+    out.luminaires.retain(|l| l.group.as_deref() == group);
+    let surfaces = (0..scene.surfaces.len())
+        .map(|i| scene.groups.surface(i) == group)
+        .collect();
+    (out, surfaces)
+}
+
+/// Runs the shared stages of one (scene, settings) unit — mesh, BVH, form factors — and then,
+/// for each finish in `finishes`, every group's solve and calculation points, handing each
+/// finish's [`LightScenes`] to `each` (with its index in `finishes`) before the next.
+///
+/// # Errors
+/// [`PipelineError`] of the shared stages; a finish's own failure goes to `each`.
+pub fn solve_unit(
+    scene: &Scene,
+    settings: &Settings,
+    finishes: &[&Finish],
+    each: &mut dyn FnMut(usize, Result<LightScenes, PipelineError>, SharedTimings),
+) -> Result<SharedTimings, PipelineError> {
+    let options = settings.solve_options();
+    let mut timings = SharedTimings::default();
+    let t = Instant::now();
+    let meshed = pipeline::mesh_stage(scene, &options)?;
+    timings.mesh = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let trace = TraceMesh::new(&meshed.mesh);
+    // Every emitting patch of the scene, whichever group it is in: F is geometry, shared.
+    let emitters = crate::light::emitting_patches(&meshed.emission);
+    let method = crate::form_factor::make_method(
+        &options.form_factor,
+        &meshed.mesh,
+        &trace,
+        &emitters,
+    )?;
+    let (storage, working) = pipeline::solver_storage(&meshed, &options);
+    let transport = pipeline::transport_stage(
+        method.as_ref(),
+        storage,
+        working,
+        &meshed.area,
+        &options,
+        &NoProgress,
+    )?;
+    let solver = options.solver.build(&transport.solver_options(&options));
+    let tracer = Tracer::new(&meshed.mesh, Accel::Bvh);
+    timings.form_factors = t.elapsed().as_secs_f64();
+
+    for (k, finish) in finishes.iter().enumerate() {
+        let result = (|| -> Result<LightScenes, PipelineError> {
+            let scene_f = apply_finish(scene, finish);
+            let (reflectance, _) = pipeline::patch_materials(&scene_f, &meshed.mesh);
+            let t = Instant::now();
+            let lu: Option<LuFactors> = if options.solver == SolverKind::Lu {
+                let problem = Problem::new(
+                    &transport.factors,
+                    &reflectance,
+                    &meshed.emission,
+                    &meshed.area,
+                )?;
+                Some(LuSolver::default().factor(&problem).map_err(PipelineError::from)?)
+            } else {
+                None
+            };
+            let factor_seconds = t.elapsed().as_secs_f64();
+            let mut groups = Vec::new();
+            for group in solve_groups(&scene_f) {
+                let t = Instant::now();
+                let (scene_g, emits) = restrict(&scene_f, group.as_deref());
+                let emission: Vec<Rgb> = meshed
+                    .mesh
+                    .patches
+                    .iter()
+                    .zip(&meshed.emission)
+                    .map(|(p, e)| if emits[p.surface.0 as usize] { *e } else { Rgb::ZERO })
+                    .collect();
+                let meshed_g = Meshed {
+                    mesh: meshed.mesh.clone(),
+                    max_edge: meshed.max_edge,
+                    reflectance: reflectance.clone(),
+                    emission,
+                    area: meshed.area.clone(),
+                };
+                let shot = pipeline::first_shot_stage(&scene_g, &meshed_g, &trace, &options);
+                let problem = Problem::new(
+                    &transport.factors,
+                    &meshed_g.reflectance,
+                    &shot.source,
+                    &meshed_g.area,
+                )?;
+                let solution = match &lu {
+                    Some(f) => LuSolver::default()
+                        .solve_factored(f, &problem)
+                        .map_err(PipelineError::from)?,
+                    None => pipeline::solve_stage(
+                        &problem,
+                        solver.as_ref(),
+                        options.solver_options.tolerance,
+                        &NoProgress,
+                    )?,
+                };
+                let source_norm = Rgb::from_fn(|c| {
+                    shot.source.iter().map(|s| s[c] * s[c]).sum::<f64>().sqrt()
+                });
+                let post =
+                    pipeline::post_process(&meshed_g, method.as_ref(), &transport, &shot, &solution);
+                let solved = pipeline::assemble(meshed_g, post, shot, solution, solver.name());
+                let solve_seconds = t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                let calculations = if scene.calculations.is_empty() {
+                    Vec::new()
+                } else {
+                    let sources =
+                        crate::light::sources(&scene_g, &solved.mesh, &solved.emission);
+                    crate::calc::evaluate(
+                        &solved,
+                        &tracer,
+                        &sources,
+                        &scene.calculations,
+                        &settings.calc_options(),
+                        &|_| {},
+                    )
+                };
+                groups.push(GroupSolution {
+                    group,
+                    solved,
+                    calculations,
+                    source_norm,
+                    solve_seconds,
+                    calc_seconds: t.elapsed().as_secs_f64(),
+                });
+            }
+            Ok(LightScenes {
+                groups,
+                factor_seconds,
+            })
+        })();
+        each(k, result, timings);
+    }
+    Ok(timings)
+}
+
+fn sum_rgb(parts: &[(f64, &[Rgb])]) -> Vec<Rgb> {
+    let n = parts.first().map_or(0, |p| p.1.len());
+    let mut out = vec![Rgb::ZERO; n];
+    for (w, x) in parts {
+        if *w == 0.0 {
+            continue;
+        }
+        for (o, v) in out.iter_mut().zip(x.iter()) {
+            *o += *v * *w;
+        }
+    }
+    out
+}
+
+impl LightScenes {
+    /// The level of each group under `scheme`, in group order.
+    pub fn weights(&self, scheme: &Scheme) -> Vec<f64> {
+        self.groups
+            .iter()
+            .map(|g| scheme.level(g.group.as_deref()))
+            .collect()
+    }
+
+    /// The solution and calculation values of `scheme`: the level-weighted sum of the group
+    /// solutions (module doc: exact superposition, residual and standard errors as bounds).
+    pub fn combine(&self, scheme: &Scheme) -> (Solved, Vec<CalculationResult>) {
+        let w = self.weights(scheme);
+        let g = &self.groups;
+        let base = &g[0].solved;
+        let pick = |f: &dyn Fn(&Solved) -> &[Rgb]| -> Vec<Rgb> {
+            let parts: Vec<(f64, &[Rgb])> =
+                g.iter().zip(&w).map(|(x, &w)| (w, f(&x.solved))).collect();
+            sum_rgb(&parts)
+        };
+        let radiosity = pick(&|s| &s.radiosity);
+        let optional = |f: &dyn Fn(&Solved) -> Option<&[Rgb]>| -> Option<Vec<Rgb>> {
+            let parts: Option<Vec<(f64, &[Rgb])>> = g
+                .iter()
+                .zip(&w)
+                .map(|(x, &w)| f(&x.solved).map(|v| (w, v)))
+                .collect();
+            parts.map(|p| sum_rgb(&p))
+        };
+        let direct = if g.iter().any(|x| x.solved.direct.is_some()) {
+            let n = radiosity.len();
+            let mut d = DirectLight {
+                irradiance: vec![Rgb::ZERO; n],
+                std_error: vec![Rgb::ZERO; n],
+                incident: Rgb::ZERO,
+                radiated: Rgb::ZERO,
+                shadow_rays: 0,
+            };
+            for (x, &w) in g.iter().zip(&w) {
+                if let Some(s) = &x.solved.direct {
+                    for i in 0..n {
+                        d.irradiance[i] += s.irradiance[i] * w;
+                        d.std_error[i] += s.std_error[i] * w;
+                    }
+                    d.incident += s.incident * w;
+                    d.radiated += s.radiated * w;
+                    d.shadow_rays += s.shadow_rays;
+                }
+            }
+            Some(d)
+        } else {
+            None
+        };
+        let mut energy = EnergyBalance::default();
+        for (x, &w) in g.iter().zip(&w) {
+            let e = &x.solved.energy;
+            energy.emitted += e.emitted * w;
+            energy.absorbed += e.absorbed * w;
+            energy.escaped += e.escaped * w;
+            energy.reflected += e.reflected * w;
+            energy.unshot += e.unshot * w;
+            energy.point_lights += e.point_lights * w;
+        }
+        // Residual bound: max_c sum_g w_g r_g ||S_g|| / ||sum_g w_g S_g||.
+        let total_source = self.source_norm_of(&w);
+        let residual = (0..3)
+            .map(|c| {
+                let num: f64 = g
+                    .iter()
+                    .zip(&w)
+                    .map(|(x, &w)| w * x.solved.solution.residual * x.source_norm[c])
+                    .sum();
+                if total_source[c] > 0.0 {
+                    num / total_source[c]
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max);
+        let power = if g.iter().all(|x| x.solved.solution.power.is_some()) {
+            let mut p = solvers::PowerTotals::default();
+            for (x, &w) in g.iter().zip(&w) {
+                let q = x.solved.solution.power.expect("checked");
+                p.emitted += q.emitted * w;
+                p.absorbed += q.absorbed * w;
+                p.escaped += q.escaped * w;
+                p.unshot += q.unshot * w;
+            }
+            Some(p)
+        } else {
+            None
+        };
+        let elapsed = g.iter().map(|x| x.solved.solution.elapsed).sum();
+        let mut notes = vec![format!(
+            "light scene by superposition: the level-weighted sum of {} group solution(s) ({}); the residual is the bound max_c sum_g w_g ||r_g|| / ||S||",
+            g.len(),
+            g.iter()
+                .zip(&w)
+                .map(|(x, w)| format!("{} x {w}", x.group.as_deref().unwrap_or("(ungrouped)")))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )];
+        notes.extend(base.solution.notes.iter().cloned());
+        let solution = Solution {
+            radiosity: radiosity.clone(),
+            iterations: g.iter().map(|x| x.solved.solution.iterations).max().unwrap_or(0),
+            residual,
+            residual_measure: ResidualMeasure::ResidualBound,
+            converged: g.iter().all(|x| x.solved.solution.converged),
+            history: vec![residual],
+            notes,
+            elapsed,
+            power,
+        };
+        let solved = Solved {
+            mesh: base.mesh.clone(),
+            max_edge: base.max_edge,
+            reflectance: base.reflectance.clone(),
+            emission: pick(&|s| &s.emission),
+            vertex_radiosity: pick(&|s| &s.vertex_radiosity),
+            vertex_irradiance: pick(&|s| &s.vertex_irradiance),
+            irradiance: pick(&|s| &s.irradiance),
+            radiosity_std_error: optional(&|s| s.radiosity_std_error.as_deref()),
+            irradiance_std_error: optional(&|s| s.irradiance_std_error.as_deref()),
+            radiosity,
+            direct,
+            form_factors: base.form_factors.clone(),
+            solver_name: base.solver_name,
+            solution,
+            energy,
+            timings: base.timings,
+        };
+        let calculations = (0..base_calcs(g))
+            .map(|k| {
+                let n = g[0].calculations[k].values.len();
+                let values = (0..n)
+                    .map(|i| {
+                        let mut v = PointValue {
+                            converged: true,
+                            enclosed: g[0].calculations[k].values[i].enclosed,
+                            ..PointValue::default()
+                        };
+                        for (x, &w) in g.iter().zip(&w) {
+                            let p = &x.calculations[k].values[i];
+                            v.irradiance += p.irradiance * w;
+                            v.std_error += p.std_error * w;
+                            v.direct += p.direct * w;
+                            v.direct_std_error += p.direct_std_error * w;
+                            v.indirect += p.indirect * w;
+                            v.indirect_std_error += p.indirect_std_error * w;
+                            v.rays += p.rays;
+                            v.gather_rays = v.gather_rays.max(p.gather_rays);
+                            v.shadow_rays = v.shadow_rays.max(p.shadow_rays);
+                            if w > 0.0 {
+                                v.converged &= p.converged;
+                            }
+                        }
+                        v
+                    })
+                    .collect();
+                CalculationResult {
+                    values,
+                    seconds: g.iter().map(|x| x.calculations[k].seconds).sum(),
+                }
+            })
+            .collect();
+        (solved, calculations)
+    }
+
+    /// `||sum_g w_g S_g||_2` per channel, the combined source term `S_g = E_g + rho H_pt,g`
+    /// recomputed exactly from each group's emission and first shot (the denominator of the
+    /// residual bound; the triangle inequality would loosen it the wrong way).
+    fn source_norm_of(&self, w: &[f64]) -> Rgb {
+        let g = &self.groups;
+        let n = g[0].solved.radiosity.len();
+        let mut sq = Rgb::ZERO;
+        for i in 0..n {
+            let mut s = Rgb::ZERO;
+            for (x, &w) in g.iter().zip(w) {
+                if w == 0.0 {
+                    continue;
+                }
+                let e = x.solved.emission[i];
+                let rho = x.solved.reflectance[i];
+                let hpt = x
+                    .solved
+                    .direct
+                    .as_ref()
+                    .map_or(Rgb::ZERO, |d| d.irradiance[i]);
+                s += (e + rho * hpt) * w;
+            }
+            sq += s * s;
+        }
+        sq.map(f64::sqrt)
+    }
+}
+
+fn base_calcs(g: &[GroupSolution]) -> usize {
+    g.first().map_or(0, |x| x.calculations.len())
+}
