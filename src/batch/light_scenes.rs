@@ -121,12 +121,8 @@ pub fn solve_unit(
     let trace = TraceMesh::new(&meshed.mesh);
     // Every emitting patch of the scene, whichever group it is in: F is geometry, shared.
     let emitters = crate::light::emitting_patches(&meshed.emission);
-    let method = crate::form_factor::make_method(
-        &options.form_factor,
-        &meshed.mesh,
-        &trace,
-        &emitters,
-    )?;
+    let method =
+        crate::form_factor::make_method(&options.form_factor, &meshed.mesh, &trace, &emitters)?;
     let (storage, working) = pipeline::solver_storage(&meshed, &options);
     let transport = pipeline::transport_stage(
         method.as_ref(),
@@ -152,7 +148,11 @@ pub fn solve_unit(
                     &meshed.emission,
                     &meshed.area,
                 )?;
-                Some(LuSolver::default().factor(&problem).map_err(PipelineError::from)?)
+                Some(
+                    LuSolver::default()
+                        .factor(&problem)
+                        .map_err(PipelineError::from)?,
+                )
             } else {
                 None
             };
@@ -166,7 +166,13 @@ pub fn solve_unit(
                     .patches
                     .iter()
                     .zip(&meshed.emission)
-                    .map(|(p, e)| if emits[p.surface.0 as usize] { *e } else { Rgb::ZERO })
+                    .map(|(p, e)| {
+                        if emits[p.surface.0 as usize] {
+                            *e
+                        } else {
+                            Rgb::ZERO
+                        }
+                    })
                     .collect();
                 let meshed_g = Meshed {
                     mesh: meshed.mesh.clone(),
@@ -193,19 +199,22 @@ pub fn solve_unit(
                         &NoProgress,
                     )?,
                 };
-                let source_norm = Rgb::from_fn(|c| {
-                    shot.source.iter().map(|s| s[c] * s[c]).sum::<f64>().sqrt()
-                });
-                let post =
-                    pipeline::post_process(&meshed_g, method.as_ref(), &transport, &shot, &solution);
+                let source_norm =
+                    Rgb::from_fn(|c| shot.source.iter().map(|s| s[c] * s[c]).sum::<f64>().sqrt());
+                let post = pipeline::post_process(
+                    &meshed_g,
+                    method.as_ref(),
+                    &transport,
+                    &shot,
+                    &solution,
+                );
                 let solved = pipeline::assemble(meshed_g, post, shot, solution, solver.name());
                 let solve_seconds = t.elapsed().as_secs_f64();
                 let t = Instant::now();
                 let calculations = if scene.calculations.is_empty() {
                     Vec::new()
                 } else {
-                    let sources =
-                        crate::light::sources(&scene_g, &solved.mesh, &solved.emission);
+                    let sources = crate::light::sources(&scene_g, &solved.mesh, &solved.emission);
                     crate::calc::evaluate(
                         &solved,
                         &tracer,
@@ -353,7 +362,11 @@ impl LightScenes {
         notes.extend(base.solution.notes.iter().cloned());
         let solution = Solution {
             radiosity: radiosity.clone(),
-            iterations: g.iter().map(|x| x.solved.solution.iterations).max().unwrap_or(0),
+            iterations: g
+                .iter()
+                .map(|x| x.solved.solution.iterations)
+                .max()
+                .unwrap_or(0),
             residual,
             residual_measure: ResidualMeasure::ResidualBound,
             converged: g.iter().all(|x| x.solved.solution.converged),

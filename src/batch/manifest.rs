@@ -78,6 +78,10 @@ pub struct Settings {
     pub calc_max_rays: u32,
     pub imprint: bool,
     pub export: Vec<ExportFormat>,
+    /// Write `NAME.report.json` into the job folder.
+    pub report: bool,
+    /// Write the calculation outputs (`NAME.CALC.csv`, grid plans `NAME.CALC.png`).
+    pub calculation_files: bool,
 }
 
 impl Settings {
@@ -241,6 +245,7 @@ struct SettingsFile {
     calc_max_rays: Option<u32>,
     imprint: Option<bool>,
     export: Option<Vec<String>>,
+    outputs: Option<Vec<String>>,
 }
 
 #[derive(Deserialize)]
@@ -349,13 +354,12 @@ impl Manifest {
             entry,
             reason,
         };
-        let file: ManifestFile =
-            serde_json::from_str(text).map_err(|e| ManifestError::Syntax {
-                path: p(),
-                line: e.line(),
-                column: e.column(),
-                message: e.to_string(),
-            })?;
+        let file: ManifestFile = serde_json::from_str(text).map_err(|e| ManifestError::Syntax {
+            path: p(),
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        })?;
         match file.version {
             Some(MANIFEST_VERSION) => {}
             Some(found) => return Err(ManifestError::Version { path: p(), found }),
@@ -381,10 +385,7 @@ impl Manifest {
         let mut ids = HashSet::new();
         for (k, s) in file.scenes.into_iter().enumerate() {
             let file_path = dir.join(&s.file);
-            let id = s
-                .id
-                .clone()
-                .unwrap_or_else(|| file_stem(&file_path));
+            let id = s.id.clone().unwrap_or_else(|| file_stem(&file_path));
             let at = format!("scenes[{k}] `{id}`");
             if !valid_name(&id) {
                 return Err(entry_err(
@@ -447,9 +448,7 @@ impl Manifest {
         }
         Ok(Manifest {
             path: p(),
-            name: file
-                .name
-                .unwrap_or_else(|| file_stem(path)),
+            name: file.name.unwrap_or_else(|| file_stem(path)),
             scenes,
             jobs,
             fingerprint: fingerprint.hex(),
@@ -478,6 +477,8 @@ impl Settings {
             calc_max_rays: crate::calc::gather::DEFAULT_MAX_RAYS,
             imprint: true,
             export: Vec::new(),
+            report: true,
+            calculation_files: true,
         }
     }
 }
@@ -491,7 +492,8 @@ fn settings_from(
     at: &str,
     err: &EntryErr<'_>,
 ) -> Result<Settings, ManifestError> {
-    let f: SettingsFile = serde_json::from_value(v.clone()).map_err(|e| err(at.into(), e.to_string()))?;
+    let f: SettingsFile =
+        serde_json::from_value(v.clone()).map_err(|e| err(at.into(), e.to_string()))?;
     let mut s = base
         .cloned()
         .unwrap_or_else(|| Settings::default_named("default"));
@@ -501,12 +503,16 @@ fn settings_from(
     let bad = |reason: String| err(at.to_string(), reason);
     if let Some(e) = f.max_edge {
         if !(e > 0.0 && e.is_finite()) {
-            return Err(bad(format!("max_edge must be a finite length > 0, got {e}")));
+            return Err(bad(format!(
+                "max_edge must be a finite length > 0, got {e}"
+            )));
         }
         s.max_edge = Some(e);
     }
     if let Some(m) = f.formfactor {
-        s.form_factor = m.parse().map_err(|e: String| bad(format!("formfactor: {e}")))?;
+        s.form_factor = m
+            .parse()
+            .map_err(|e: String| bad(format!("formfactor: {e}")))?;
     }
     if let Some(r) = f.rays {
         if r == 0 {
@@ -577,6 +583,21 @@ fn settings_from(
         }
         s.export = out;
     }
+    if let Some(list) = f.outputs {
+        s.report = false;
+        s.calculation_files = false;
+        for name in list {
+            match name.as_str() {
+                "report" => s.report = true,
+                "calculations" => s.calculation_files = true,
+                _ => {
+                    return Err(bad(format!(
+                        "outputs `{name}` is not one of report, calculations"
+                    )))
+                }
+            }
+        }
+    }
     if s.form_factor == FormFactorKind::Hemicube && (s.hemicube_res < 2 || s.hemicube_res % 2 != 0)
     {
         return Err(bad(format!(
@@ -643,7 +664,11 @@ fn scene_entry(
             out
         }
     };
-    check_names(settings.iter().map(|x| x.name.as_str()), &format!("{at}: settings"), err)?;
+    check_names(
+        settings.iter().map(|x| x.name.as_str()),
+        &format!("{at}: settings"),
+        err,
+    )?;
 
     // Finishes.
     let finishes = match s.finishes {
@@ -683,10 +708,7 @@ fn scene_entry(
                         if !(0.0..1.0).contains(&rho[c]) {
                             return Err(err(
                                 here,
-                                format!(
-                                    "material `{m}`: reflectance {} is outside [0, 1)",
-                                    rho[c]
-                                ),
+                                format!("material `{m}`: reflectance {} is outside [0, 1)", rho[c]),
                             ));
                         }
                         if rho[c] + optics.mirror[c] + optics.transmission[c] > 1.0 + 1e-12 {
@@ -709,7 +731,11 @@ fn scene_entry(
             out
         }
     };
-    check_names(finishes.iter().map(|x| x.name.as_str()), &format!("{at}: finishes"), err)?;
+    check_names(
+        finishes.iter().map(|x| x.name.as_str()),
+        &format!("{at}: finishes"),
+        err,
+    )?;
 
     // Schemes.
     let (groups, _) = scene_groups(&scene);
@@ -755,7 +781,10 @@ fn scene_entry(
                 let here = format!("{here} `{}`", f.name);
                 for (g, &v) in &f.levels {
                     if !groups.contains(g) {
-                        return Err(err(here, format!("group `{g}` is not in the scene ({})", known())));
+                        return Err(err(
+                            here,
+                            format!("group `{g}` is not in the scene ({})", known()),
+                        ));
                     }
                     check_level(&here, &format!("group `{g}`"), v)?;
                 }
@@ -781,7 +810,10 @@ fn scene_entry(
             let mut combos: Vec<Vec<(String, f64)>> = vec![Vec::new()];
             for (g, levels) in &f.product {
                 if !groups.contains(g) {
-                    return Err(err(here, format!("group `{g}` is not in the scene ({})", known())));
+                    return Err(err(
+                        here,
+                        format!("group `{g}` is not in the scene ({})", known()),
+                    ));
                 }
                 if levels.is_empty() {
                     return Err(err(here, format!("group `{g}` has no levels")));
@@ -811,7 +843,13 @@ fn scene_entry(
                         .map(|(g, v)| {
                             let g: String = g
                                 .chars()
-                                .map(|ch| if ch.is_ascii_alphanumeric() || "._-+".contains(ch) { ch } else { '_' })
+                                .map(|ch| {
+                                    if ch.is_ascii_alphanumeric() || "._-+".contains(ch) {
+                                        ch
+                                    } else {
+                                        '_'
+                                    }
+                                })
                                 .collect();
                             format!("{g}={}", level_text(*v))
                         })
@@ -832,14 +870,21 @@ fn scene_entry(
             ))
         }
     };
-    check_names(schemes.iter().map(|x| x.name.as_str()), &format!("{at}: schemes"), err)?;
+    check_names(
+        schemes.iter().map(|x| x.name.as_str()),
+        &format!("{at}: schemes"),
+        err,
+    )?;
 
     // Jobs: the product, or the explicit list.
     let jobs = match s.jobs {
         None => {
             let n = settings.len() * finishes.len() * schemes.len();
             if n > MAX_JOBS {
-                return Err(err(at.to_string(), format!("expands to {n} jobs, more than {MAX_JOBS}")));
+                return Err(err(
+                    at.to_string(),
+                    format!("expands to {n} jobs, more than {MAX_JOBS}"),
+                ));
             }
             let mut out = Vec::with_capacity(n);
             for a in 0..settings.len() {
@@ -855,27 +900,40 @@ fn scene_entry(
             if list.is_empty() {
                 return Err(err(format!("{at}: jobs"), "is an empty list".into()));
             }
-            let find = |what: &str, name: &Option<String>, names: Vec<&str>, k: usize| {
-                match name {
-                    None if names.len() == 1 => Ok(0),
-                    None => Err(err(
+            let find = |what: &str, name: &Option<String>, names: Vec<&str>, k: usize| match name {
+                None if names.len() == 1 => Ok(0),
+                None => Err(err(
+                    format!("{at}: jobs[{k}]"),
+                    format!("needs \"{what}\" (the scene has several)"),
+                )),
+                Some(n) => names.iter().position(|x| x == n).ok_or_else(|| {
+                    err(
                         format!("{at}: jobs[{k}]"),
-                        format!("needs \"{what}\" (the scene has several)"),
-                    )),
-                    Some(n) => names.iter().position(|x| x == n).ok_or_else(|| {
-                        err(
-                            format!("{at}: jobs[{k}]"),
-                            format!("{what} `{n}` is not defined for this scene"),
-                        )
-                    }),
-                }
+                        format!("{what} `{n}` is not defined for this scene"),
+                    )
+                }),
             };
             let mut out = Vec::with_capacity(list.len());
             for (k, j) in list.iter().enumerate() {
                 out.push((
-                    find("settings", &j.settings, settings.iter().map(|x| x.name.as_str()).collect(), k)?,
-                    find("finish", &j.finish, finishes.iter().map(|x| x.name.as_str()).collect(), k)?,
-                    find("scheme", &j.scheme, schemes.iter().map(|x| x.name.as_str()).collect(), k)?,
+                    find(
+                        "settings",
+                        &j.settings,
+                        settings.iter().map(|x| x.name.as_str()).collect(),
+                        k,
+                    )?,
+                    find(
+                        "finish",
+                        &j.finish,
+                        finishes.iter().map(|x| x.name.as_str()).collect(),
+                        k,
+                    )?,
+                    find(
+                        "scheme",
+                        &j.scheme,
+                        schemes.iter().map(|x| x.name.as_str()).collect(),
+                        k,
+                    )?,
                 ));
             }
             out

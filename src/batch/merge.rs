@@ -41,11 +41,17 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, BatchError> {
     let mut lines: Vec<Value> = Vec::new();
     for dir in dirs {
         if out.canonicalize().ok().is_some() && out.canonicalize().ok() == dir.canonicalize().ok() {
-            return Err(folder_err(out, "--out must not be one of the shard folders".into()));
+            return Err(folder_err(
+                out,
+                "--out must not be one of the shard folders".into(),
+            ));
         }
         let state = dir.join(STATE_FILE);
         let text = std::fs::read_to_string(&state).map_err(|e| {
-            folder_err(dir, format!("is not a batch output folder (no readable {STATE_FILE}: {e})"))
+            folder_err(
+                dir,
+                format!("is not a batch output folder (no readable {STATE_FILE}: {e})"),
+            )
         })?;
         let v: Value = serde_json::from_str(&text)
             .map_err(|e| folder_err(&state, format!("is not a batch state file ({e})")))?;
@@ -124,7 +130,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, BatchError> {
     if owner.len() != total {
         return Err(folder_err(
             out,
-            format!("the shards hold {} jobs, the manifest has {total}", owner.len()),
+            format!(
+                "the shards hold {} jobs, the manifest has {total}",
+                owner.len()
+            ),
         ));
     }
     lines.sort_by_key(|l| l["index"].as_u64().unwrap_or(u64::MAX));

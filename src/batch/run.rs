@@ -32,6 +32,13 @@ use super::manifest::{Job, Manifest, Shard};
 
 /// The state file of an output folder.
 pub const STATE_FILE: &str = "batch.json";
+/// A unit of shared work: (scene, settings) indices.
+type UnitKey = (usize, usize);
+/// A unit's jobs by finish index.
+type FinishJobs<'a> = BTreeMap<usize, Vec<&'a Job>>;
+
+/// The lock of an output folder while a run writes it (holds the run's process id).
+pub const LOCK_FILE: &str = "batch.lock";
 /// A job folder's summary line.
 pub const JOB_FILE: &str = "job.json";
 pub const SUMMARY_JSONL: &str = "summary.jsonl";
@@ -81,7 +88,11 @@ pub struct RunSummary {
     pub group_solves: usize,
     /// Meshes and form-factor computations made.
     pub units: usize,
+    /// Wall seconds of the whole run, and of its shared work within it: meshes, form
+    /// factors, and the group solves with their calculation points (the rest is combining
+    /// schemes and writing job folders).
     pub seconds: f64,
+    pub shared_seconds: f64,
 }
 
 /// Progress of a batch: called after every job.
@@ -118,6 +129,86 @@ fn is_complete(line: &Value) -> bool {
         line.get("status").and_then(Value::as_str),
         Some("ok" | "not_converged")
     )
+}
+
+/// The output folder's lock, removed when dropped: one run writes a folder at a time. A lock
+/// left by a dead process (killed) is taken over.
+struct FolderLock(PathBuf);
+
+impl FolderLock {
+    fn take(out: &Path) -> Result<FolderLock, BatchError> {
+        if out.exists() && !out.is_dir() {
+            return Err(BatchError::Folder {
+                path: out.to_path_buf(),
+                reason: "--out is not a directory".into(),
+            });
+        }
+        std::fs::create_dir_all(out).map_err(io_err(out))?;
+        let path = out.join(LOCK_FILE);
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    writeln!(f, "{}", std::process::id()).map_err(io_err(&path))?;
+                    return Ok(FolderLock(path));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder: Option<u32> = std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|t| t.trim().parse().ok());
+                    let alive = holder
+                        .and_then(crate::export::tempfiles::process_alive)
+                        .unwrap_or(false);
+                    if alive && holder != Some(std::process::id()) {
+                        return Err(BatchError::Folder {
+                            path: out.to_path_buf(),
+                            reason: format!(
+                                "another batch run (process {}) is writing this folder ({} exists)",
+                                holder.unwrap_or(0),
+                                path.display()
+                            ),
+                        });
+                    }
+                    // A dead run's lock: take it over.
+                    std::fs::remove_file(&path).map_err(io_err(&path))?;
+                }
+                Err(e) => return Err(io_err(&path)(e)),
+            }
+        }
+        Err(BatchError::Folder {
+            path: out.to_path_buf(),
+            reason: format!("cannot take the lock {}", path.display()),
+        })
+    }
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// Removes the hidden `.NAME.tmp-PID` and `.NAME.old-PID` folders that runs killed while
+/// writing a job left under `dir` (the folder is locked: no live run owns them).
+fn remove_leftovers(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Ok(kind) = e.file_type() else { continue };
+        if !kind.is_dir() {
+            continue;
+        }
+        if name.starts_with('.') && (name.contains(".tmp-") || name.contains(".old-")) {
+            let _ = std::fs::remove_dir_all(e.path());
+        } else if !e.path().join(JOB_FILE).exists() {
+            remove_leftovers(&e.path());
+        }
+    }
 }
 
 /// Checks that `out` holds nothing but this manifest's results for this shard, then writes
@@ -197,7 +288,9 @@ pub fn run(
         .filter(|j| options.shard.holds(j.index))
         .collect();
     let ids: Vec<&str> = mine.iter().map(|j| j.id.as_str()).collect();
+    let _lock = FolderLock::take(&options.out)?;
     claim_folder(manifest, options, &ids)?;
+    remove_leftovers(&options.out.join("jobs"));
     let mut summary = RunSummary {
         jobs: mine.len(),
         ..RunSummary::default()
@@ -216,7 +309,7 @@ pub fn run(
         .collect();
 
     // Units: (scene, settings) -> finish -> jobs, in manifest order.
-    let mut units: BTreeMap<(usize, usize), BTreeMap<usize, Vec<&Job>>> = BTreeMap::new();
+    let mut units: BTreeMap<UnitKey, FinishJobs<'_>> = BTreeMap::new();
     for j in &pending {
         units
             .entry((j.scene, j.settings))
@@ -225,7 +318,7 @@ pub fn run(
             .or_default()
             .push(j);
     }
-    let units: Vec<((usize, usize), BTreeMap<usize, Vec<&Job>>)> = units.into_iter().collect();
+    let units: Vec<(UnitKey, FinishJobs<'_>)> = units.into_iter().collect();
     summary.units = units.len();
     let finished = AtomicUsize::new(0);
     let failed = AtomicUsize::new(0);
@@ -243,6 +336,10 @@ pub fn run(
         progress.jobs(n, failed.load(Ordering::Relaxed), total);
     };
     let next = AtomicUsize::new(0);
+    let shared_nanos = std::sync::atomic::AtomicU64::new(0);
+    let add_shared = |seconds: f64| {
+        shared_nanos.fetch_add((seconds * 1e9) as u64, Ordering::Relaxed);
+    };
     let run_units = || loop {
         let k = next.fetch_add(1, Ordering::Relaxed);
         let Some(((scene_k, settings_k), finishes)) = units.get(k) else {
@@ -261,6 +358,14 @@ pub fn run(
                 let jobs = &finishes[&finish_list[i]];
                 match result {
                     Ok(scenes) => {
+                        add_shared(
+                            scenes.factor_seconds
+                                + scenes
+                                    .groups
+                                    .iter()
+                                    .map(|g| g.solve_seconds + g.calc_seconds)
+                                    .sum::<f64>(),
+                        );
                         group_solves.fetch_add(scenes.groups.len(), Ordering::Relaxed);
                         for job in jobs {
                             let status = write_job(manifest, options, job, &scenes, shared);
@@ -276,6 +381,9 @@ pub fn run(
                 }
             },
         );
+        if let Ok(t) = &shared {
+            add_shared(t.mesh + t.form_factors);
+        }
         if let Err(e) = shared {
             for jobs in finishes.values() {
                 for job in jobs {
@@ -307,6 +415,7 @@ pub fn run(
     summary.group_solves = group_solves.load(Ordering::Relaxed);
     write_summaries(&options.out, &mine)?;
     summary.seconds = start.elapsed().as_secs_f64();
+    summary.shared_seconds = shared_nanos.load(Ordering::Relaxed) as f64 * 1e-9;
     Ok(summary)
 }
 
@@ -356,8 +465,8 @@ fn write_job(
     let scene = light_scenes::apply_finish(&entry.scene, &entry.finishes[job.finish]);
     let (mut solved, calculations) = scenes.combine(scheme);
     let warnings = crate::pipeline::lint(&scene, &solved);
-    let solve_seconds: f64 = scenes.groups.iter().map(|g| g.solve_seconds).sum::<f64>()
-        + scenes.factor_seconds;
+    let solve_seconds: f64 =
+        scenes.groups.iter().map(|g| g.solve_seconds).sum::<f64>() + scenes.factor_seconds;
     let calc_seconds: f64 = scenes.groups.iter().map(|g| g.calc_seconds).sum();
     let stem = crate::calc::output::file_part(&scene.name);
     let mut line = job_head(manifest, job);
@@ -434,28 +543,37 @@ fn write_job(
             &settings.export,
             false,
         )?;
-        crate::calc::output::stage_outputs(
-            &mut set,
-            dir,
-            &stem,
-            &scene.calculations,
-            &calculations,
-            scene.length_unit.as_deref().unwrap_or("units"),
-            scene.units,
-        )?;
-        crate::export::stage_report(
-            &mut set,
-            &dir.join(format!("{stem}.report.json")),
-            &scene,
-            &solved,
-            &timings,
-            &calculations,
-        )?;
+        if settings.calculation_files {
+            crate::calc::output::stage_outputs(
+                &mut set,
+                dir,
+                &stem,
+                &scene.calculations,
+                &calculations,
+                scene.length_unit.as_deref().unwrap_or("units"),
+                scene.units,
+            )?;
+        }
+        if settings.report {
+            crate::export::stage_report(
+                &mut set,
+                &dir.join(format!("{stem}.report.json")),
+                &scene,
+                &solved,
+                &timings,
+                &calculations,
+            )?;
+        }
         set.commit().map(|_| ())
     });
     match written {
         Ok(()) => status.to_string(),
-        Err(e) => write_failed(manifest, options, job, &format!("writing the job's outputs: {e}")),
+        Err(e) => write_failed(
+            manifest,
+            options,
+            job,
+            &format!("writing the job's outputs: {e}"),
+        ),
     }
 }
 
@@ -511,10 +629,7 @@ fn commit_folder(
 
 /// Rewrites `summary.jsonl` and `summary.csv` from the job folders, in manifest order.
 fn write_summaries(out: &Path, jobs: &[&Job]) -> Result<(), BatchError> {
-    let lines: Vec<Value> = jobs
-        .iter()
-        .filter_map(|j| read_job_line(out, j))
-        .collect();
+    let lines: Vec<Value> = jobs.iter().filter_map(|j| read_job_line(out, j)).collect();
     write_summary_files(out, &lines)
 }
 
@@ -526,7 +641,11 @@ pub fn write_summary_files(out: &Path, lines: &[Value]) -> Result<(), BatchError
     let jsonl = out.join(SUMMARY_JSONL);
     crate::export::write_atomic(&jsonl, |w| {
         for l in lines {
-            writeln!(w, "{}", serde_json::to_string(l).map_err(std::io::Error::other)?)?;
+            writeln!(
+                w,
+                "{}",
+                serde_json::to_string(l).map_err(std::io::Error::other)?
+            )?;
         }
         Ok(())
     })
@@ -558,9 +677,8 @@ pub fn csv_text(lines: &[Value]) -> String {
             }
         }
     }
-    let mut out = String::from(
-        "job,scene,settings,finish,scheme,status,patches,residual,relative_imbalance",
-    );
+    let mut out =
+        String::from("job,scene,settings,finish,scheme,status,patches,residual,relative_imbalance");
     for c in &calcs {
         for q in ["avg", "min", "max", "u0"] {
             out.push(',');

@@ -195,7 +195,7 @@ pub fn abandon_all() -> Vec<PathBuf> {
 }
 
 /// Whether process `pid` runs, from `/proc`; None where there is no `/proc`.
-fn process_alive(pid: u32) -> Option<bool> {
+pub(crate) fn process_alive(pid: u32) -> Option<bool> {
     let proc = Path::new("/proc");
     if !proc.join("self").exists() {
         return None;

@@ -358,7 +358,11 @@ pub(crate) fn parse_json_scene(
             }
         };
         if let Some(g) = &l.group {
-            light_groups.push(Some(super::check_group(path, &format!("lights[{index}]"), g)?));
+            light_groups.push(Some(super::check_group(
+                path,
+                &format!("lights[{index}]"),
+                g,
+            )?));
         } else {
             light_groups.push(None);
         }
@@ -416,7 +420,11 @@ pub(crate) fn parse_json_scene(
     for s in file.surfaces {
         // Every surface made from this entry (an OBJ's several) takes its group.
         let group = match &s.group {
-            Some(g) => Some(super::check_group(path, &format!("surface `{}`", s.name), g)?),
+            Some(g) => Some(super::check_group(
+                path,
+                &format!("surface `{}`", s.name),
+                g,
+            )?),
             None => None,
         };
         surface_groups.resize(surfaces.len(), pending_group.take());

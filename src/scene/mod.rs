@@ -45,8 +45,9 @@
 //! | `surfaces[].polygon` | one planar simple polygon, counter-clockwise seen from the front | — |
 //! | `surfaces[].faces` | several such polygons forming one surface | — |
 //! | `surfaces[].obj` | OBJ path relative to the JSON file; all its faces form this surface | — |
+//! | `surfaces[].group` | the lighting group of the surface's emission (batch light scenes, `crate::batch`) | none |
 //! | `surfaces[].sphere` | `{"center", "radius", "segments"}`: an analytic sphere for rays, tessellated (`segments` around, even, 4..=1024; `segments^2 / 2` faces, at most [`MAX_SPHERE_FACES`] for all spheres of a scene) for the radiosity pass | segments 32 |
-//! | `lights[]` | point lights `{"position", "intensity", "distribution", "aim"}`, intensity W/sr (photometric: cd) per channel (a number or `[r, g, b]`), >= 0; `distribution` `"isotropic"` (default) or `"cosine"` (`I cos(theta)` about the unit-length-normalised `aim`, required for it) | none |
+//! | `lights[]` | point lights `{"position", "intensity", "distribution", "aim"}`, intensity W/sr (photometric: cd) per channel (a number or `[r, g, b]`), >= 0; `distribution` `"isotropic"` (default) or `"cosine"` (`I cos(theta)` about the unit-length-normalised `aim`, required for it), `group` (its lighting group, `crate::batch`) | none |
 //! | `luminaires[]` | photometric scenes: `{"name", "file" (.ies or .ldt, relative to the scene file), "position", "nadir" ([0,0,-1]), "c0" ([1,0,0]), "multiplier" (1), "flux" (lm, rescales the file), "maintenance_factor" (1), "group", "near_field" (false, true or n), "size" ([length, width] m), "color" ([1,1,1], normalised to luminance 1), "tilt" (degrees, for TILT tables)}`; see [`luminaire`] | none |
 //! | `meshing.max_edge` | longest patch edge, scene units, finite and > 0 | none (caller decides) |
 //! | `camera.position` | eye point, scene units | required in `camera` |

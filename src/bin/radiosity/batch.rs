@@ -186,12 +186,20 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 /// DIR/shard-I --shard I/N --resume --quiet` (so a requeued task resumes).
 fn write_slurm(args: &BatchArgs, manifest: &Manifest) -> Result<()> {
     for (what, v) in [("--mem", &args.mem), ("--time", &args.time)] {
-        if v.is_empty() || !v.chars().all(|c| c.is_ascii_alphanumeric() || ":-".contains(c)) {
+        if v.is_empty()
+            || !v
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || ":-".contains(c))
+        {
             bail!("{what} `{v}` is not in Slurm's notation (e.g. --mem 4G, --time 01:00:00)");
         }
     }
     if let Some(p) = &args.partition {
-        if p.is_empty() || !p.chars().all(|c| c.is_ascii_alphanumeric() || "_-".contains(c)) {
+        if p.is_empty()
+            || !p
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-".contains(c))
+        {
             bail!("--partition `{p}` is not a partition name");
         }
     }
@@ -223,7 +231,10 @@ fn write_slurm(args: &BatchArgs, manifest: &Manifest) -> Result<()> {
         out_s,
         out_s
     ));
-    script.push_str(&format!("#SBATCH --job-name=radiosity-{}\n", batch_name(&manifest.name)));
+    script.push_str(&format!(
+        "#SBATCH --job-name=radiosity-{}\n",
+        batch_name(&manifest.name)
+    ));
     script.push_str(&format!("#SBATCH --array=1-{n}\n"));
     script.push_str(&format!("#SBATCH --cpus-per-task={}\n", args.cpus_per_task));
     script.push_str(&format!("#SBATCH --mem={}\n", args.mem));
@@ -259,7 +270,13 @@ fn write_slurm(args: &BatchArgs, manifest: &Manifest) -> Result<()> {
 
 fn batch_name(name: &str) -> String {
     name.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || "_-".contains(c) { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "_-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
         .take(64)
         .collect()
 }

@@ -24,6 +24,7 @@ use radiosity::solvers::{SolverKind, SolverOptions};
 
 mod batch;
 mod bench;
+mod bench_batch;
 mod signals;
 
 /// Finite-element radiosity: scene in, per-vertex radiosity out.
@@ -249,6 +250,10 @@ struct BenchArgs {
     /// Only the luminaires table (loading and first shot of 1 to 1000 luminaires).
     #[arg(long)]
     luminaires: bool,
+    /// Only the batch tables (lighting schemes combined from group solves, reflectance
+    /// variants on one F).
+    #[arg(long)]
+    batch: bool,
 }
 
 #[derive(Args, Debug)]
@@ -518,6 +523,8 @@ fn main() -> ExitCode {
             bench::contacts(args.quick)
         } else if args.luminaires {
             bench::luminaires(args.quick)
+        } else if args.batch {
+            bench_batch::run(args.quick)
         } else {
             bench::run(args.quick)
         }),
