@@ -22,6 +22,7 @@ use solvers::{LuFactors, LuSolver, Problem, ResidualMeasure, Solution, SolverKin
 
 use crate::calc::{CalculationResult, PointValue};
 use crate::color::Rgb;
+use crate::form_factor::FormFactorMethod;
 use crate::light::DirectLight;
 use crate::pipeline::{self, EnergyBalance, Meshed, NoProgress, PipelineError, Solved};
 use crate::scene::Scene;
@@ -99,6 +100,19 @@ fn restrict(scene: &Scene, group: Option<&str>) -> (Scene, Vec<bool>) {
     (out, surfaces)
 }
 
+/// The shared stages' outputs that every finish and group of a unit reads.
+struct Unit<'a> {
+    scene: &'a Scene,
+    settings: &'a Settings,
+    options: &'a pipeline::SolveOptions,
+    meshed: &'a Meshed,
+    trace: &'a TraceMesh,
+    tracer: &'a Tracer,
+    method: &'a dyn FormFactorMethod,
+    transport: &'a pipeline::Transport<'a>,
+    solver: &'a dyn solvers::Solver,
+}
+
 /// Runs the shared stages of one (scene, settings) unit — mesh, BVH, form factors — and then,
 /// for each finish in `finishes`, every group's solve and calculation points, handing each
 /// finish's [`LightScenes`] to `each` (with its index in `finishes`) before the next.
@@ -135,112 +149,133 @@ pub fn solve_unit(
     let solver = options.solver.build(&transport.solver_options(&options));
     let tracer = Tracer::new(&meshed.mesh, Accel::Bvh);
     timings.form_factors = t.elapsed().as_secs_f64();
-
+    let unit = Unit {
+        scene,
+        settings,
+        options: &options,
+        meshed: &meshed,
+        trace: &trace,
+        tracer: &tracer,
+        method: method.as_ref(),
+        transport: &transport,
+        solver: solver.as_ref(),
+    };
     for (k, finish) in finishes.iter().enumerate() {
-        let result = (|| -> Result<LightScenes, PipelineError> {
-            let scene_f = apply_finish(scene, finish);
-            let (reflectance, _) = pipeline::patch_materials(&scene_f, &meshed.mesh);
-            let t = Instant::now();
-            let lu: Option<LuFactors> = if options.solver == SolverKind::Lu {
-                let problem = Problem::new(
-                    &transport.factors,
-                    &reflectance,
-                    &meshed.emission,
-                    &meshed.area,
-                )?;
-                Some(
-                    LuSolver::default()
-                        .factor(&problem)
-                        .map_err(PipelineError::from)?,
-                )
-            } else {
-                None
-            };
-            let factor_seconds = t.elapsed().as_secs_f64();
-            let mut groups = Vec::new();
-            for group in solve_groups(&scene_f) {
-                let t = Instant::now();
-                let (scene_g, emits) = restrict(&scene_f, group.as_deref());
-                let emission: Vec<Rgb> = meshed
-                    .mesh
-                    .patches
-                    .iter()
-                    .zip(&meshed.emission)
-                    .map(|(p, e)| {
-                        if emits[p.surface.0 as usize] {
-                            *e
-                        } else {
-                            Rgb::ZERO
-                        }
-                    })
-                    .collect();
-                let meshed_g = Meshed {
-                    mesh: meshed.mesh.clone(),
-                    max_edge: meshed.max_edge,
-                    reflectance: reflectance.clone(),
-                    emission,
-                    area: meshed.area.clone(),
-                };
-                let shot = pipeline::first_shot_stage(&scene_g, &meshed_g, &trace, &options);
-                let problem = Problem::new(
-                    &transport.factors,
-                    &meshed_g.reflectance,
-                    &shot.source,
-                    &meshed_g.area,
-                )?;
-                let solution = match &lu {
-                    Some(f) => LuSolver::default()
-                        .solve_factored(f, &problem)
-                        .map_err(PipelineError::from)?,
-                    None => pipeline::solve_stage(
-                        &problem,
-                        solver.as_ref(),
-                        options.solver_options.tolerance,
-                        &NoProgress,
-                    )?,
-                };
-                let source_norm =
-                    Rgb::from_fn(|c| shot.source.iter().map(|s| s[c] * s[c]).sum::<f64>().sqrt());
-                let post = pipeline::post_process(
-                    &meshed_g,
-                    method.as_ref(),
-                    &transport,
-                    &shot,
-                    &solution,
-                );
-                let solved = pipeline::assemble(meshed_g, post, shot, solution, solver.name());
-                let solve_seconds = t.elapsed().as_secs_f64();
-                let t = Instant::now();
-                let calculations = if scene.calculations.is_empty() {
-                    Vec::new()
-                } else {
-                    let sources = crate::light::sources(&scene_g, &solved.mesh, &solved.emission);
-                    crate::calc::evaluate(
-                        &solved,
-                        &tracer,
-                        &sources,
-                        &scene.calculations,
-                        &settings.calc_options(),
-                        &|_| {},
-                    )
-                };
-                groups.push(GroupSolution {
-                    group,
-                    solved,
-                    calculations,
-                    source_norm,
-                    solve_seconds,
-                    calc_seconds: t.elapsed().as_secs_f64(),
-                });
-            }
-            Ok(LightScenes {
-                groups,
-                factor_seconds,
-            })
-        })();
-        each(k, result, timings);
+        each(k, unit.solve_finish(finish), timings);
     }
     Ok(timings)
+}
+
+impl Unit<'_> {
+    /// Every group's solution on one finish; with LU, one factorisation serves them all.
+    fn solve_finish(&self, finish: &Finish) -> Result<LightScenes, PipelineError> {
+        let scene_f = apply_finish(self.scene, finish);
+        let (reflectance, _) = pipeline::patch_materials(&scene_f, &self.meshed.mesh);
+        let t = Instant::now();
+        // The one solver whose work splits into a part shared by every source term.
+        let lu = if self.options.solver == SolverKind::Lu {
+            let problem = Problem::new(
+                &self.transport.factors,
+                &reflectance,
+                &self.meshed.emission,
+                &self.meshed.area,
+            )?;
+            Some(
+                LuSolver::default()
+                    .factor(&problem)
+                    .map_err(PipelineError::from)?,
+            )
+        } else {
+            None
+        };
+        let factor_seconds = t.elapsed().as_secs_f64();
+        let groups = solve_groups(&scene_f)
+            .into_iter()
+            .map(|g| self.solve_group(&scene_f, &reflectance, lu.as_ref(), g))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(LightScenes {
+            groups,
+            factor_seconds,
+        })
+    }
+
+    /// One group's first shot, solve and calculation points on the finish `scene_f`.
+    fn solve_group(
+        &self,
+        scene_f: &Scene,
+        reflectance: &[Rgb],
+        lu: Option<&LuFactors>,
+        group: Option<String>,
+    ) -> Result<GroupSolution, PipelineError> {
+        let t = Instant::now();
+        let meshed = self.meshed;
+        let (scene_g, emits) = restrict(scene_f, group.as_deref());
+        let emission: Vec<Rgb> = meshed
+            .mesh
+            .patches
+            .iter()
+            .zip(&meshed.emission)
+            .map(|(p, e)| {
+                if emits[p.surface.0 as usize] {
+                    *e
+                } else {
+                    Rgb::ZERO
+                }
+            })
+            .collect();
+        let meshed_g = Meshed {
+            mesh: meshed.mesh.clone(),
+            max_edge: meshed.max_edge,
+            reflectance: reflectance.to_vec(),
+            emission,
+            area: meshed.area.clone(),
+        };
+        let shot = pipeline::first_shot_stage(&scene_g, &meshed_g, self.trace, self.options);
+        let problem = Problem::new(
+            &self.transport.factors,
+            &meshed_g.reflectance,
+            &shot.source,
+            &meshed_g.area,
+        )?;
+        let solution = match lu {
+            Some(f) => LuSolver::default()
+                .solve_factored(f, &problem)
+                .map_err(PipelineError::from)?,
+            None => pipeline::solve_stage(
+                &problem,
+                self.solver,
+                self.options.solver_options.tolerance,
+                &NoProgress,
+            )?,
+        };
+        let source_norm =
+            Rgb::from_fn(|c| shot.source.iter().map(|s| s[c] * s[c]).sum::<f64>().sqrt());
+        let post = pipeline::post_process(&meshed_g, self.method, self.transport, &shot, &solution);
+        let solved = pipeline::assemble(meshed_g, post, shot, solution, self.solver.name());
+        let solve_seconds = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let calculations = if self.scene.calculations.is_empty() {
+            Vec::new()
+        } else {
+            let sources = crate::light::sources(&scene_g, &solved.mesh, &solved.emission);
+            crate::calc::evaluate(
+                &solved,
+                self.tracer,
+                &sources,
+                &self.scene.calculations,
+                &self.settings.calc_options(),
+                &|_| {},
+            )
+        };
+        Ok(GroupSolution {
+            group,
+            solved,
+            calculations,
+            source_norm,
+            solve_seconds,
+            calc_seconds: t.elapsed().as_secs_f64(),
+        })
+    }
 }
 
 fn sum_rgb(parts: &[(f64, &[Rgb])]) -> Vec<Rgb> {

@@ -119,18 +119,6 @@ impl Settings {
             seed: self.seed,
         }
     }
-
-    /// Whether two settings give the same mesh, BVH and form factors (they may differ in the
-    /// solver, the calculation sampling and the exports).
-    pub fn same_geometry(&self, other: &Settings) -> bool {
-        self.max_edge == other.max_edge
-            && self.form_factor == other.form_factor
-            && self.rays == other.rays
-            && self.seed == other.seed
-            && self.hemicube_res == other.hemicube_res
-            && self.visibility_samples == other.visibility_samples
-            && self.imprint == other.imprint
-    }
 }
 
 /// A reflectance set (manifest `finishes[]`): materials whose diffuse reflectance changes.

@@ -234,13 +234,15 @@ fn finishes(quick: bool) -> Result<()> {
     let scene_path = data("data/cornell_box.obj");
     let scene = radiosity::scene::load(&scene_path)?;
     println!(
-        "Reflectance variants: the Cornell box (data/cornell_box.obj), {count} finishes of \
-         random white, red and green reflectances, one scheme, summary lines only\n"
+        "Reflectance variants: the Cornell box (data/cornell_box.obj), finishes of random \
+         white, red and green reflectances ({count}; a fifth as many for LU, which factors each \
+         anew), one scheme, summary lines only\n"
     );
-    println!("| solver | patches | cold solve: mesh + F + solve (s) | warm solve, mean (s) | batch of {count} (s) | batch / (cold + {count} warm) | F computed |");
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!("| solver | patches | finishes | cold solve: mesh + F + solve (s) | warm solve, mean (s) | batch (s) | batch / (cold + finishes x warm) | F computed |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     let mut mix = Mix(5);
-    for solver in ["gauss-seidel", "lu"] {
+    // LU factors every finish anew (its reflectance is in the matrix): a fifth as many.
+    for (solver, count) in [("gauss-seidel", count), ("lu", (count / 5).max(2))] {
         let mut settings = Settings::default_named("bench");
         settings.solver = solver.parse().map_err(anyhow::Error::msg)?;
         let options = settings.solve_options();
@@ -282,7 +284,7 @@ fn finishes(quick: bool) -> Result<()> {
             .collect();
         let warm_mean = warm.iter().sum::<f64>() / warm.len().max(1) as f64;
         println!(
-            "| {solver} | {} | {cold_s:.3} | {warm_mean:.4} | {:.2} | {:.2} | {} |",
+            "| {solver} | {} | {count} | {cold_s:.3} | {warm_mean:.4} | {:.2} | {:.2} | {} |",
             cold.mesh.patches.len(),
             summary.seconds,
             summary.seconds / (cold_s + count as f64 * warm_mean),
