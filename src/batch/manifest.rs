@@ -82,6 +82,9 @@ pub struct Settings {
     pub report: bool,
     /// Write the calculation outputs (`NAME.CALC.csv`, grid plans `NAME.CALC.png`).
     pub calculation_files: bool,
+    /// Bytes F and the solver's working memory may take (manifest `memory_budget`); None:
+    /// three quarters of the available memory, shared by the units run at once.
+    pub memory_budget: Option<u64>,
 }
 
 impl Settings {
@@ -106,6 +109,7 @@ impl Settings {
                 ..solvers::SolverOptions::default()
             },
             light_samples: self.light_samples,
+            memory_budget: self.memory_budget,
             imprint: self.imprint.then(meshing::ImprintOptions::default),
             ..defaults
         }
@@ -234,6 +238,7 @@ struct SettingsFile {
     imprint: Option<bool>,
     export: Option<Vec<String>>,
     outputs: Option<Vec<String>>,
+    memory_budget: Option<u64>,
 }
 
 #[derive(Deserialize)]
@@ -467,6 +472,7 @@ impl Settings {
             export: Vec::new(),
             report: true,
             calculation_files: true,
+            memory_budget: None,
         }
     }
 }
@@ -570,6 +576,12 @@ fn settings_from(
             }
         }
         s.export = out;
+    }
+    if let Some(b) = f.memory_budget {
+        if b == 0 {
+            return Err(bad("memory_budget must be a number of bytes > 0".into()));
+        }
+        s.memory_budget = Some(b);
     }
     if let Some(list) = f.outputs {
         s.report = false;

@@ -35,7 +35,7 @@
 //! | `defaults` | settings every `settings` entry starts from (keys below) | `radiosity solve`'s |
 //! | `scenes[].id` | the scene's part of job ids | file stem |
 //! | `scenes[].file` | a JSON or OBJ scene, relative to the manifest | required |
-//! | `scenes[].settings[]` | `{"name", "max_edge", "formfactor", "rays", "seed", "hemicube_res", "visibility_samples", "solver", "tolerance", "max_iterations", "light_samples", "calc_tolerance", "calc_max_rays", "imprint", "export" (["ply", "gltf", "glb"]), "outputs" (["report", "calculations"], default both)}` | one entry, `default` |
+//! | `scenes[].settings[]` | `{"name", "max_edge", "formfactor", "rays", "seed", "hemicube_res", "visibility_samples", "solver", "tolerance", "max_iterations", "light_samples", "calc_tolerance", "calc_max_rays", "imprint", "export" (["ply", "gltf", "glb"]), "outputs" (["report", "calculations"], default both), "memory_budget" (bytes for F and the solver; default three quarters of the available memory, shared by the units `--jobs` runs at once)}` | one entry, `default` |
 //! | `scenes[].finishes[]` | `{"name", "materials": {MATERIAL: reflectance (a number or [r, g, b], in [0, 1))}}` | one entry, `scene` (the scene's own) |
 //! | `scenes[].schemes` | a list of `{"name", "levels": {GROUP: level}, "others"}`, or `{"product": {GROUP: [levels]}, "others"}` (every combination, named `GROUP=level,...`) | one scheme, `all` (every group at 1) |
 //! | `scenes[].jobs[]` | `{"settings", "finish", "scheme"}` by name: these combinations instead of every one | the product |

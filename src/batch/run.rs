@@ -335,6 +335,7 @@ pub fn run(
         let n = finished.fetch_add(1, Ordering::Relaxed) + 1;
         progress.jobs(n, failed.load(Ordering::Relaxed), total);
     };
+    let parallel = options.parallel.clamp(1, units.len().max(1));
     let next = AtomicUsize::new(0);
     let shared_nanos = std::sync::atomic::AtomicU64::new(0);
     let add_shared = |seconds: f64| {
@@ -346,7 +347,13 @@ pub fn run(
             break;
         };
         let entry = &manifest.scenes[*scene_k];
-        let settings = &entry.settings[*settings_k];
+        let mut settings = entry.settings[*settings_k].clone();
+        if settings.memory_budget.is_none() && parallel > 1 {
+            // Units at once share the default budget.
+            let whole = crate::pipeline::memory_budget(&crate::pipeline::SolveOptions::default());
+            settings.memory_budget = Some(whole / parallel as u64);
+        }
+        let settings = &settings;
         let finish_list: Vec<usize> = finishes.keys().copied().collect();
         let finish_refs: Vec<&super::manifest::Finish> =
             finish_list.iter().map(|&f| &entry.finishes[f]).collect();
@@ -393,7 +400,6 @@ pub fn run(
             }
         }
     };
-    let parallel = options.parallel.clamp(1, units.len().max(1));
     if parallel == 1 {
         run_units();
     } else {
