@@ -125,6 +125,22 @@ pub fn solve_unit(
     finishes: &[&Finish],
     each: &mut dyn FnMut(usize, Result<LightScenes, PipelineError>, SharedTimings),
 ) -> Result<SharedTimings, PipelineError> {
+    solve_unit_for(scene, settings, finishes, &|_, _| true, each)
+}
+
+/// [`solve_unit`] solving only the groups `wanted(finish index, group)` asks for (the groups
+/// some scheme of that finish lights; at least the first group is always solved, for the
+/// mesh and the zero solution of an all-off scheme).
+///
+/// # Errors
+/// As [`solve_unit`].
+pub fn solve_unit_for(
+    scene: &Scene,
+    settings: &Settings,
+    finishes: &[&Finish],
+    wanted: &dyn Fn(usize, Option<&str>) -> bool,
+    each: &mut dyn FnMut(usize, Result<LightScenes, PipelineError>, SharedTimings),
+) -> Result<SharedTimings, PipelineError> {
     let options = settings.solve_options();
     let mut timings = SharedTimings::default();
     let t = Instant::now();
@@ -161,14 +177,18 @@ pub fn solve_unit(
         solver: solver.as_ref(),
     };
     for (k, finish) in finishes.iter().enumerate() {
-        each(k, unit.solve_finish(finish), timings);
+        each(k, unit.solve_finish(finish, &|g| wanted(k, g)), timings);
     }
     Ok(timings)
 }
 
 impl Unit<'_> {
     /// Every group's solution on one finish; with LU, one factorisation serves them all.
-    fn solve_finish(&self, finish: &Finish) -> Result<LightScenes, PipelineError> {
+    fn solve_finish(
+        &self,
+        finish: &Finish,
+        wanted: &dyn Fn(Option<&str>) -> bool,
+    ) -> Result<LightScenes, PipelineError> {
         let scene_f = apply_finish(self.scene, finish);
         let (reflectance, _) = pipeline::patch_materials(&scene_f, &self.meshed.mesh);
         let t = Instant::now();
@@ -191,7 +211,9 @@ impl Unit<'_> {
         let factor_seconds = t.elapsed().as_secs_f64();
         let groups = solve_groups(&scene_f)
             .into_iter()
-            .map(|g| self.solve_group(&scene_f, &reflectance, lu.as_ref(), g))
+            .enumerate()
+            .filter(|(k, g)| *k == 0 || wanted(g.as_deref()))
+            .map(|(_, g)| self.solve_group(&scene_f, &reflectance, lu.as_ref(), g))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(LightScenes {
             groups,
@@ -278,22 +300,8 @@ impl Unit<'_> {
     }
 }
 
-fn sum_rgb(parts: &[(f64, &[Rgb])]) -> Vec<Rgb> {
-    let n = parts.first().map_or(0, |p| p.1.len());
-    let mut out = vec![Rgb::ZERO; n];
-    for (w, x) in parts {
-        if *w == 0.0 {
-            continue;
-        }
-        for (o, v) in out.iter_mut().zip(x.iter()) {
-            *o += *v * *w;
-        }
-    }
-    out
-}
-
 impl LightScenes {
-    /// The level of each group under `scheme`, in group order.
+    /// The level of each solved group under `scheme`, in group order.
     pub fn weights(&self, scheme: &Scheme) -> Vec<f64> {
         self.groups
             .iter()
@@ -303,26 +311,36 @@ impl LightScenes {
 
     /// The solution and calculation values of `scheme`: the level-weighted sum of the group
     /// solutions (module doc: exact superposition, residual and standard errors as bounds).
+    /// Every value, count and flag depends on the groups the scheme lights (level > 0) alone,
+    /// so a scheme reads the same whichever other groups were solved beside it; a group the
+    /// scheme lights must be among the solved ones.
     pub fn combine(&self, scheme: &Scheme) -> (Solved, Vec<CalculationResult>) {
-        let w = self.weights(scheme);
-        let g = &self.groups;
-        let base = &g[0].solved;
+        let base = &self.groups[0].solved;
+        let lit: Vec<(&GroupSolution, f64)> = self
+            .groups
+            .iter()
+            .zip(self.weights(scheme))
+            .filter(|(_, w)| *w > 0.0)
+            .collect();
+        let n = base.radiosity.len();
         let pick = |f: &dyn Fn(&Solved) -> &[Rgb]| -> Vec<Rgb> {
-            let parts: Vec<(f64, &[Rgb])> =
-                g.iter().zip(&w).map(|(x, &w)| (w, f(&x.solved))).collect();
-            sum_rgb(&parts)
+            let mut out = vec![Rgb::ZERO; f(base).len()];
+            for (g, w) in &lit {
+                for (o, v) in out.iter_mut().zip(f(&g.solved)) {
+                    *o += *v * *w;
+                }
+            }
+            out
+        };
+        let optional = |f: &dyn Fn(&Solved) -> Option<&[Rgb]>| -> Option<Vec<Rgb>> {
+            // Stated where every group states it (the method's error model is the unit's).
+            self.groups
+                .iter()
+                .all(|g| f(&g.solved).is_some())
+                .then(|| pick(&|s| f(s).unwrap_or_default()))
         };
         let radiosity = pick(&|s| &s.radiosity);
-        let optional = |f: &dyn Fn(&Solved) -> Option<&[Rgb]>| -> Option<Vec<Rgb>> {
-            let parts: Option<Vec<(f64, &[Rgb])>> = g
-                .iter()
-                .zip(&w)
-                .map(|(x, &w)| f(&x.solved).map(|v| (w, v)))
-                .collect();
-            parts.map(|p| sum_rgb(&p))
-        };
-        let direct = if g.iter().any(|x| x.solved.direct.is_some()) {
-            let n = radiosity.len();
+        let direct = lit.iter().any(|(g, _)| g.solved.direct.is_some()).then(|| {
             let mut d = DirectLight {
                 irradiance: vec![Rgb::ZERO; n],
                 std_error: vec![Rgb::ZERO; n],
@@ -330,39 +348,36 @@ impl LightScenes {
                 radiated: Rgb::ZERO,
                 shadow_rays: 0,
             };
-            for (x, &w) in g.iter().zip(&w) {
-                if let Some(s) = &x.solved.direct {
+            for (g, w) in &lit {
+                if let Some(s) = &g.solved.direct {
                     for i in 0..n {
-                        d.irradiance[i] += s.irradiance[i] * w;
-                        d.std_error[i] += s.std_error[i] * w;
+                        d.irradiance[i] += s.irradiance[i] * *w;
+                        d.std_error[i] += s.std_error[i] * *w;
                     }
-                    d.incident += s.incident * w;
-                    d.radiated += s.radiated * w;
+                    d.incident += s.incident * *w;
+                    d.radiated += s.radiated * *w;
                     d.shadow_rays += s.shadow_rays;
                 }
             }
-            Some(d)
-        } else {
-            None
-        };
+            d
+        });
         let mut energy = EnergyBalance::default();
-        for (x, &w) in g.iter().zip(&w) {
-            let e = &x.solved.energy;
-            energy.emitted += e.emitted * w;
-            energy.absorbed += e.absorbed * w;
-            energy.escaped += e.escaped * w;
-            energy.reflected += e.reflected * w;
-            energy.unshot += e.unshot * w;
-            energy.point_lights += e.point_lights * w;
+        for (g, w) in &lit {
+            let e = &g.solved.energy;
+            energy.emitted += e.emitted * *w;
+            energy.absorbed += e.absorbed * *w;
+            energy.escaped += e.escaped * *w;
+            energy.reflected += e.reflected * *w;
+            energy.unshot += e.unshot * *w;
+            energy.point_lights += e.point_lights * *w;
         }
         // Residual bound: max_c sum_g w_g r_g ||S_g|| / ||sum_g w_g S_g||.
-        let total_source = self.source_norm_of(&w);
+        let total_source = source_norm(&lit, n);
         let residual = (0..3)
             .map(|c| {
-                let num: f64 = g
+                let num: f64 = lit
                     .iter()
-                    .zip(&w)
-                    .map(|(x, &w)| w * x.solved.solution.residual * x.source_norm[c])
+                    .map(|(g, w)| w * g.solved.solution.residual * g.source_norm[c])
                     .sum();
                 if total_source[c] > 0.0 {
                     num / total_source[c]
@@ -371,43 +386,43 @@ impl LightScenes {
                 }
             })
             .fold(0.0, f64::max);
-        let power = if g.iter().all(|x| x.solved.solution.power.is_some()) {
-            let mut p = solvers::PowerTotals::default();
-            for (x, &w) in g.iter().zip(&w) {
-                let q = x.solved.solution.power.expect("checked");
-                p.emitted += q.emitted * w;
-                p.absorbed += q.absorbed * w;
-                p.escaped += q.escaped * w;
-                p.unshot += q.unshot * w;
-            }
-            Some(p)
-        } else {
-            None
-        };
-        let elapsed = g.iter().map(|x| x.solved.solution.elapsed).sum();
+        let power = (!lit.is_empty() && lit.iter().all(|(g, _)| g.solved.solution.power.is_some()))
+            .then(|| {
+                let mut p = solvers::PowerTotals::default();
+                for (g, w) in &lit {
+                    if let Some(q) = g.solved.solution.power {
+                        p.emitted += q.emitted * *w;
+                        p.absorbed += q.absorbed * *w;
+                        p.escaped += q.escaped * *w;
+                        p.unshot += q.unshot * *w;
+                    }
+                }
+                p
+            });
         let mut notes = vec![format!(
-            "light scene by superposition: the level-weighted sum of {} group solution(s) ({}); the residual is the bound max_c sum_g w_g ||r_g|| / ||S||",
-            g.len(),
-            g.iter()
-                .zip(&w)
-                .map(|(x, w)| format!("{} x {w}", x.group.as_deref().unwrap_or("(ungrouped)")))
+            "light scene by superposition: the level-weighted sum of {} lit group solution(s) ({}); the residual is the bound max_c sum_g w_g ||r_g|| / ||S||",
+            lit.len(),
+            lit.iter()
+                .map(|(g, w)| format!("{} x {w}", g.group.as_deref().unwrap_or("(ungrouped)")))
                 .collect::<Vec<_>>()
                 .join(", ")
         )];
-        notes.extend(base.solution.notes.iter().cloned());
+        if let Some((g, _)) = lit.first() {
+            notes.extend(g.solved.solution.notes.iter().cloned());
+        }
         let solution = Solution {
             radiosity: radiosity.clone(),
-            iterations: g
+            iterations: lit
                 .iter()
-                .map(|x| x.solved.solution.iterations)
+                .map(|(g, _)| g.solved.solution.iterations)
                 .max()
                 .unwrap_or(0),
             residual,
             residual_measure: ResidualMeasure::ResidualBound,
-            converged: g.iter().all(|x| x.solved.solution.converged),
+            converged: lit.iter().all(|(g, _)| g.solved.solution.converged),
             history: vec![residual],
             notes,
-            elapsed,
+            elapsed: lit.iter().map(|(g, _)| g.solved.solution.elapsed).sum(),
             power,
         };
         let solved = Solved {
@@ -428,71 +443,63 @@ impl LightScenes {
             energy,
             timings: base.timings,
         };
-        let calculations = (0..base_calcs(g))
-            .map(|k| {
-                let n = g[0].calculations[k].values.len();
-                let values = (0..n)
+        let base_calcs = &self.groups[0].calculations;
+        let calculations = base_calcs
+            .iter()
+            .enumerate()
+            .map(|(k, first)| {
+                let values = (0..first.values.len())
                     .map(|i| {
                         let mut v = PointValue {
                             converged: true,
-                            enclosed: g[0].calculations[k].values[i].enclosed,
+                            // Geometry: the same for every group.
+                            enclosed: first.values[i].enclosed,
                             ..PointValue::default()
                         };
-                        for (x, &w) in g.iter().zip(&w) {
-                            let p = &x.calculations[k].values[i];
-                            v.irradiance += p.irradiance * w;
-                            v.std_error += p.std_error * w;
-                            v.direct += p.direct * w;
-                            v.direct_std_error += p.direct_std_error * w;
-                            v.indirect += p.indirect * w;
-                            v.indirect_std_error += p.indirect_std_error * w;
+                        for (g, w) in &lit {
+                            let p = &g.calculations[k].values[i];
+                            v.irradiance += p.irradiance * *w;
+                            v.std_error += p.std_error * *w;
+                            v.direct += p.direct * *w;
+                            v.direct_std_error += p.direct_std_error * *w;
+                            v.indirect += p.indirect * *w;
+                            v.indirect_std_error += p.indirect_std_error * *w;
                             v.rays += p.rays;
                             v.gather_rays = v.gather_rays.max(p.gather_rays);
                             v.shadow_rays = v.shadow_rays.max(p.shadow_rays);
-                            if w > 0.0 {
-                                v.converged &= p.converged;
-                            }
+                            v.converged &= p.converged;
                         }
                         v
                     })
                     .collect();
                 CalculationResult {
                     values,
-                    seconds: g.iter().map(|x| x.calculations[k].seconds).sum(),
+                    seconds: lit.iter().map(|(g, _)| g.calculations[k].seconds).sum(),
                 }
             })
             .collect();
         (solved, calculations)
     }
-
-    /// `||sum_g w_g S_g||_2` per channel, the combined source term `S_g = E_g + rho H_pt,g`
-    /// recomputed exactly from each group's emission and first shot (the denominator of the
-    /// residual bound; the triangle inequality would loosen it the wrong way).
-    fn source_norm_of(&self, w: &[f64]) -> Rgb {
-        let g = &self.groups;
-        let n = g[0].solved.radiosity.len();
-        let mut sq = Rgb::ZERO;
-        for i in 0..n {
-            let mut s = Rgb::ZERO;
-            for (x, &w) in g.iter().zip(w) {
-                if w == 0.0 {
-                    continue;
-                }
-                let e = x.solved.emission[i];
-                let rho = x.solved.reflectance[i];
-                let hpt = x
-                    .solved
-                    .direct
-                    .as_ref()
-                    .map_or(Rgb::ZERO, |d| d.irradiance[i]);
-                s += (e + rho * hpt) * w;
-            }
-            sq += s * s;
-        }
-        sq.map(f64::sqrt)
-    }
 }
 
-fn base_calcs(g: &[GroupSolution]) -> usize {
-    g.first().map_or(0, |x| x.calculations.len())
+/// `||sum_g w_g S_g||_2` per channel over the lit groups, the combined source term
+/// `S_g = E_g + rho H_pt,g` recomputed exactly from each group's emission and first shot (the
+/// denominator of the residual bound; the triangle inequality would loosen it the wrong way).
+fn source_norm(lit: &[(&GroupSolution, f64)], n: usize) -> Rgb {
+    let mut sq = Rgb::ZERO;
+    for i in 0..n {
+        let mut s = Rgb::ZERO;
+        for (g, w) in lit {
+            let e = g.solved.emission[i];
+            let rho = g.solved.reflectance[i];
+            let hpt = g
+                .solved
+                .direct
+                .as_ref()
+                .map_or(Rgb::ZERO, |d| d.irradiance[i]);
+            s += (e + rho * hpt) * *w;
+        }
+        sq += s * s;
+    }
+    sq.map(f64::sqrt)
 }

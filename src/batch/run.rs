@@ -357,10 +357,17 @@ pub fn run(
         let finish_list: Vec<usize> = finishes.keys().copied().collect();
         let finish_refs: Vec<&super::manifest::Finish> =
             finish_list.iter().map(|&f| &entry.finishes[f]).collect();
-        let shared = light_scenes::solve_unit(
+        // Only the groups some job of the finish lights are solved.
+        let wanted = |i: usize, group: Option<&str>| {
+            finishes[&finish_list[i]]
+                .iter()
+                .any(|j| entry.schemes[j.scheme].level(group) > 0.0)
+        };
+        let shared = light_scenes::solve_unit_for(
             &entry.scene,
             settings,
             &finish_refs,
+            &wanted,
             &mut |i, result, shared| {
                 let jobs = &finishes[&finish_list[i]];
                 match result {
@@ -487,11 +494,9 @@ fn write_job(
     line["solver"] = json!(solved.solver_name);
     line["residual"] = json!(solved.solution.residual);
     line["residual_measure"] = json!(solved.solution.residual_measure.label());
-    line["groups"] = json!(scenes
-        .groups
+    line["groups"] = json!(light_scenes::solve_groups(&entry.scene)
         .iter()
-        .zip(scenes.weights(scheme))
-        .map(|(g, w)| json!({"group": g.group, "level": w}))
+        .map(|g| json!({"group": g, "level": scheme.level(g.as_deref())}))
         .collect::<Vec<_>>());
     let e = &solved.energy;
     line["energy"] = json!({
