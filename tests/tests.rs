@@ -45,3 +45,5 @@ mod contacts;
 mod luminaires;
 // The kept fuzz corpus and regression inputs replayed: no panic, finite photometry.
 mod fuzz_corpus;
+// Batch runs (issue 17): superposition against direct solves, resume, shards, merge, errors.
+mod batch;
