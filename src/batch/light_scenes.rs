@@ -15,6 +15,9 @@
 //!
 //! Reflectance variants (finishes) reuse the mesh, the BVH and F and solve again; with the LU
 //! solver one factorisation per finish serves every group (multiple right-hand sides).
+//! F is the scene's whatever the scheme: Monte Carlo's exact entries go toward every emitting
+//! patch of the scene (as in a solve of the scene with everything on), so a scheme that turns
+//! an emitting surface off still has the accurate entries toward it.
 
 use std::time::Instant;
 

@@ -460,6 +460,7 @@ fn write_failed(manifest: &Manifest, options: &RunOptions, job: &Job, error: &st
     let mut line = job_head(manifest, job);
     line["status"] = json!("failed");
     line["error"] = json!(error);
+    line["timings"] = Value::Null;
     let _ = commit_folder(&options.out, job, &line, |_| Ok(()));
     "failed".into()
 }
