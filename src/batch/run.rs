@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde_json::{json, Value};
 
 use crate::calc::output::Stats;
@@ -381,10 +382,11 @@ pub fn run(
                                     .sum::<f64>(),
                         );
                         group_solves.fetch_add(scenes.groups.len(), Ordering::Relaxed);
-                        for job in jobs {
+                        // Jobs of a finish are independent: combined and written in parallel.
+                        jobs.par_iter().for_each(|job| {
                             let status = write_job(manifest, options, job, &scenes, shared);
                             record(&status);
-                        }
+                        });
                     }
                     Err(e) => {
                         for job in jobs {

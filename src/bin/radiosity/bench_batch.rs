@@ -212,14 +212,19 @@ fn schemes(quick: bool) -> Result<()> {
         .map(|(x, y)| (0..3).map(|c| (x[c] - y[c]).abs()).fold(0.0, f64::max))
         .fold(0.0, f64::max);
     println!(
-        "\nCheck, scheme {} against a direct solve of it: work-plane average {:.3} lx \
-         (combined) vs {:.3} lx (direct), difference {:.3} lx against standard errors {:.3} \
-         and {:.3}; patch radiosity max difference {:.2e} of the largest (the first shot's \
-         sampling: each group's shadow rays are its own). Checksum {checksum:.6e}.",
+        "\nCheck, scheme {} against a direct solve of it (luminaire multipliers scaled): \
+         work-plane average {:.3} lx combined vs {:.3} lx direct, {:.1e} relative apart \
+         ({:.1} of their combined standard errors {:.4} and {:.4} lx; each point stops \
+         sampling at 1% of its own value, per group in the batch, for the whole scheme in the \
+         direct solve); patch radiosity {:.1e} of the largest apart. Checksum {checksum:.6e}.",
         check.name,
         a.avg,
         b.avg,
-        (a.avg - b.avg).abs(),
+        (a.avg - b.avg).abs() / b.avg.max(f64::MIN_POSITIVE),
+        (a.avg - b.avg).abs()
+            / a.avg_std_error
+                .hypot(b.avg_std_error)
+                .max(f64::MIN_POSITIVE),
         a.avg_std_error,
         b.avg_std_error,
         diff_b / max_b.max(f64::MIN_POSITIVE)
