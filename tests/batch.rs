@@ -434,10 +434,21 @@ fn a_run_killed_midway_and_resumed_gives_the_same_summary() {
         (5..50).contains(&done_at_kill),
         "the kill was not mid-way: {done_at_kill} of 50 jobs complete"
     );
+    // The killed run's summary holds the lines appended as jobs finished: each a complete
+    // job's (a job's folder is in place before its line is appended).
+    let live = std::fs::read_to_string(b.join("summary.jsonl")).unwrap_or_default();
+    let live_lines: Vec<serde_json::Value> = live
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each live line is whole JSON"))
+        .collect();
     assert!(
-        !b.join("summary.jsonl").exists(),
-        "the killed run wrote its summary"
+        live_lines.len() <= done_at_kill && live_lines.len() + 2 >= done_at_kill,
+        "{} live summary lines for {done_at_kill} complete jobs",
+        live_lines.len()
     );
+    for l in &live_lines {
+        assert_eq!(l["status"], "ok", "{l}");
+    }
 
     let stdout = run_ok(&manifest, &b, &["--resume"]);
     let skipped: usize = stdout

@@ -9,7 +9,8 @@
 //!   summary line. The folder is written as a hidden sibling and renamed into place, so it
 //!   exists complete or not at all;
 //! - `summary.jsonl` (one line per job in manifest order, the `job.json`s) and `summary.csv`,
-//!   rewritten (atomically) at the end of every run from the job folders.
+//!   rewritten (atomically) at the end of every run from the job folders; during a run, lines
+//!   are appended to `summary.jsonl` as jobs finish, in the order they finish.
 //!
 //! Jobs of one (scene, settings) share the mesh, the BVH and F; jobs of one finish share the
 //! group solutions ([`super::light_scenes`]). A job's values depend only on its own scene,
@@ -327,7 +328,24 @@ pub fn run(
     let group_solves = AtomicUsize::new(0);
     let total = pending.len();
     progress.jobs(0, 0, total);
-    let record = |status: &str| {
+    // Lines are appended as jobs finish (completion order, for watching a run); the end of
+    // the run rewrites the file in manifest order from the job folders.
+    let jsonl = options.out.join(SUMMARY_JSONL);
+    let live = std::fs::OpenOptions::new()
+        .create(true)
+        .append(options.resume)
+        .write(true)
+        .truncate(!options.resume)
+        .open(&jsonl)
+        .map_err(io_err(&jsonl))?;
+    let live = std::sync::Mutex::new(live);
+    let record = |job: &Job, status: &str| {
+        if let Some(line) = read_job_line(&options.out, job) {
+            // One write call per line: a killed run leaves whole lines.
+            let text = format!("{line}\n");
+            let mut f = live.lock().unwrap_or_else(|e| e.into_inner());
+            let _ = f.write_all(text.as_bytes());
+        }
         match status {
             "failed" => failed.fetch_add(1, Ordering::Relaxed),
             "not_converged" => not_converged.fetch_add(1, Ordering::Relaxed),
@@ -385,13 +403,13 @@ pub fn run(
                         // Jobs of a finish are independent: combined and written in parallel.
                         jobs.par_iter().for_each(|job| {
                             let status = write_job(manifest, options, job, &scenes, shared);
-                            record(&status);
+                            record(job, &status);
                         });
                     }
                     Err(e) => {
                         for job in jobs {
                             let status = write_failed(manifest, options, job, &e.to_string());
-                            record(&status);
+                            record(job, &status);
                         }
                     }
                 }
@@ -404,7 +422,7 @@ pub fn run(
             for jobs in finishes.values() {
                 for job in jobs {
                     let status = write_failed(manifest, options, job, &error_text(&e));
-                    record(&status);
+                    record(job, &status);
                 }
             }
         }
