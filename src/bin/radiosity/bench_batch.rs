@@ -69,6 +69,23 @@ fn room_scene(dir: &Path, spacing: f64) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// Writes `text` to `path` as a manifest and runs all of it into `out` (emptied first).
+fn run_manifest(path: &Path, text: &str, out: &Path) -> Result<batch::RunSummary> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+    let manifest = Manifest::load(path)?;
+    let _ = std::fs::remove_dir_all(out);
+    Ok(batch::run(
+        &manifest,
+        &RunOptions {
+            out: out.to_path_buf(),
+            resume: false,
+            shard: Shard::ALL,
+            parallel: 1,
+        },
+        &batch::run::Silent,
+    )?)
+}
+
 pub fn run(quick: bool) -> Result<()> {
     println!(
         "Batch runs on {} threads: factor once, solve once per lighting group, combine schemes\n",
@@ -157,21 +174,8 @@ fn schemes(quick: bool) -> Result<()> {
             "defaults": {"calc_tolerance": 0.01, "outputs": outputs},
             "scenes": [{"id": "room8", "file": scene_path.display().to_string(), "schemes": schemes}],
         }))?;
-        let manifest_path = dir.join("manifest.json");
-        std::fs::write(&manifest_path, &manifest_text)?;
-        let manifest = Manifest::load(&manifest_path)?;
         let out = dir.join("out");
-        let _ = std::fs::remove_dir_all(&out);
-        let summary = batch::run(
-            &manifest,
-            &RunOptions {
-                out: out.clone(),
-                resume: false,
-                shard: Shard::ALL,
-                parallel: 1,
-            },
-            &batch::run::Silent,
-        )?;
+        let summary = run_manifest(&dir.join("manifest.json"), &manifest_text, &out)?;
         let after = summary.seconds - summary.shared_seconds;
         println!(
             "| batch run, {count} jobs, {label}: {:.2} s in all, shared work {:.2} s, after it | {after:.3} | {:.3} | {:.0} |",
@@ -267,19 +271,11 @@ fn finishes(quick: bool) -> Result<()> {
             "defaults": {"solver": solver, "outputs": []},
             "scenes": [{"id": "cornell", "file": scene_path.display().to_string(), "finishes": finishes}],
         }))?;
-        let manifest_path = dir.join(format!("manifest-{solver}.json"));
-        std::fs::write(&manifest_path, &manifest_text)?;
-        let manifest = Manifest::load(&manifest_path)?;
         let out = dir.join(format!("out-{solver}"));
-        let summary = batch::run(
-            &manifest,
-            &RunOptions {
-                out: out.clone(),
-                resume: false,
-                shard: Shard::ALL,
-                parallel: 1,
-            },
-            &batch::run::Silent,
+        let summary = run_manifest(
+            &dir.join(format!("manifest-{solver}.json")),
+            &manifest_text,
+            &out,
         )?;
         let lines = std::fs::read_to_string(out.join(batch::run::SUMMARY_JSONL))?;
         let warm: Vec<f64> = lines
