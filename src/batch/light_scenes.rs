@@ -49,6 +49,8 @@ pub struct GroupSolution {
 
 /// Every group's solution of one (scene, settings, finish).
 pub struct LightScenes {
+    /// The scene with the finish's reflectances.
+    pub scene: Scene,
     pub groups: Vec<GroupSolution>,
     /// Seconds of the LU factorisation shared by the groups (0 for other solvers).
     pub factor_seconds: f64,
@@ -219,6 +221,7 @@ impl Unit<'_> {
             .map(|(_, g)| self.solve_group(&scene_f, &reflectance, lu.as_ref(), g))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(LightScenes {
+            scene: scene_f,
             groups,
             factor_seconds,
         })

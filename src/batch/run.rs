@@ -496,9 +496,9 @@ fn write_job(
     let entry = &manifest.scenes[job.scene];
     let settings = &entry.settings[job.settings];
     let scheme = &entry.schemes[job.scheme];
-    let scene = light_scenes::apply_finish(&entry.scene, &entry.finishes[job.finish]);
+    let scene = &scenes.scene;
     let (mut solved, calculations) = scenes.combine(scheme);
-    let warnings = crate::pipeline::lint(&scene, &solved);
+    let warnings = crate::pipeline::lint(scene, &solved);
     let solve_seconds: f64 =
         scenes.groups.iter().map(|g| g.solve_seconds).sum::<f64>() + scenes.factor_seconds;
     let calc_seconds: f64 = scenes.groups.iter().map(|g| g.calc_seconds).sum();
@@ -570,7 +570,7 @@ fn write_job(
             &mut set,
             dir,
             &stem,
-            &scene,
+            scene,
             &solved,
             &settings.export,
             false,
@@ -590,7 +590,7 @@ fn write_job(
             crate::export::stage_report(
                 &mut set,
                 &dir.join(format!("{stem}.report.json")),
-                &scene,
+                scene,
                 &solved,
                 &timings,
                 &calculations,
