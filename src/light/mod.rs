@@ -9,6 +9,10 @@
 //! - [`luminaire`]: luminaires from photometric files (a tabulated `I(w)` in cd at a point, or
 //!   a grid of points over the opening in the near field): `E = I(w) cos(theta) / r^2` behind
 //!   one shadow ray per point; their first shot takes the flux through each patch exactly.
+//! - [`sun`]: the sun, a directional source at infinity (`E_n` normal illuminance along the
+//!   direction `d` its light travels): `E = E_n max(0, n . (-d))` behind one shadow ray toward a
+//!   target beyond the scene's bounding sphere along `-d`; its first shot takes the stratified
+//!   visible fraction of each patch.
 //! - [`emitter`]: the emitting patches of the mesh (Lambertian, constant exitance `E` per patch):
 //!   `H = sum_S E_S F_S V_S` from exact point-to-polygon factors, with shadow rays spread over a
 //!   surface's patches by those factors, or points sampled by power for next-event estimation.
@@ -17,6 +21,8 @@
 //! the caller decides what occludes (mesh, render-only spheres) and may cache or count rays. A
 //! target on a patch (`Target::patch`) is a point of an emitting surface; a target off the mesh
 //! is a point source, whose shadow feeler callers share between the gather and the highlights.
+//! A source at infinity (the sun) is a point source too: its target is a point beyond the
+//! scene's bounding sphere along the ray, so every segment test sees what the ray sees.
 //!
 //! [`Light`] is the closed set of kinds and [`sources`] the scene's sources in the order their
 //! light adds up; the gather, the highlights and the first shot iterate it. A new kind of
@@ -25,17 +31,19 @@
 pub mod emitter;
 pub mod luminaire;
 pub mod point;
+pub mod sun;
 
 use glam::{DVec2, DVec3};
 use meshing::Mesh;
 
 use crate::color::Rgb;
 use crate::sampling::Pcg32;
-use crate::scene::Scene;
+use crate::scene::{Scene, Sun};
 use crate::trace::TraceMesh;
 
 pub use emitter::{emitting_patches, is_emitter, Emitters};
 pub use luminaire::Luminaires;
+pub use sun::SunLight;
 pub use point::{
     direct_irradiance, patch_solid_angle, triangle_solid_angle, Arrival, DirectLight, PointLights,
     DEFAULT_LIGHT_SAMPLES,
@@ -177,11 +185,14 @@ pub enum Light<'a> {
     /// The scene's luminaires ([`luminaire`]); their point sources are numbered after the
     /// point lights.
     Luminaires(Luminaires<'a>),
+    /// The sun ([`sun`]), a directional source at infinity; one delta element, numbered after
+    /// the luminaires' points.
+    Sun(SunLight),
 }
 
 /// The sources of a scene meshed into `mesh` with per-patch `emission`, in the order their
-/// light adds up: the emitting surfaces, the point lights, the luminaires. Kinds the scene does not have
-/// are left out.
+/// light adds up: the emitting surfaces, the point lights, the luminaires, the sun. Kinds the
+/// scene does not have are left out, and so is a sun that is off ([`Sun::is_lit`]).
 pub fn sources<'a>(scene: &'a Scene, mesh: &Mesh, emission: &[Rgb]) -> Vec<Light<'a>> {
     let mut out = Vec::new();
     let emitters = Emitters::new(mesh, emission);
@@ -196,6 +207,10 @@ pub fn sources<'a>(scene: &'a Scene, mesh: &Mesh, emission: &[Rgb]) -> Vec<Light
             &scene.luminaires,
             scene.lights.len(),
         )));
+    }
+    if let Some(sun) = scene.sun.as_ref().filter(|s| s.is_lit()) {
+        let element = delta_sources(scene) - 1;
+        out.push(Light::Sun(SunLight::new(sun, mesh, &scene.spheres, element)));
     }
     out
 }
@@ -246,8 +261,9 @@ pub(crate) fn pick_by_weight(weights: &[f64], u: f64) -> Option<(usize, f64)> {
     Some((pick, weights[pick] / total))
 }
 
-/// The number of point (delta) sources of a scene: its point lights, then the point sources of
-/// its luminaires; the shadow feelers of a hit are keyed `0..delta_sources(scene)`.
+/// The number of delta sources of a scene: its point lights, then the point sources of its
+/// luminaires, then its sun when it is lit; the shadow feelers of a hit are keyed
+/// `0..delta_sources(scene)`.
 pub fn delta_sources(scene: &Scene) -> usize {
     scene.lights.len()
         + scene
@@ -255,6 +271,7 @@ pub fn delta_sources(scene: &Scene) -> usize {
             .iter()
             .map(|l| l.points.len())
             .sum::<usize>()
+        + usize::from(scene.sun.as_ref().is_some_and(Sun::is_lit))
 }
 
 /// The first shot of every source that has one ([`LightSource::first_shot`]), summed per
@@ -278,6 +295,7 @@ impl Light<'_> {
             Light::Emitters(e) => e,
             Light::Points(p) => p,
             Light::Luminaires(l) => l,
+            Light::Sun(s) => s,
         }
     }
 }

@@ -222,6 +222,14 @@ pub enum SceneError {
         reason: String,
     },
 
+    /// The `sun` is unusable: `key` names its key (`sun.direction`, `sun.date`, ...).
+    #[error("{}: sun.{key}: {reason}", path.display())]
+    InvalidSun {
+        path: PathBuf,
+        key: String,
+        reason: String,
+    },
+
     /// An entry of `luminaires` is unusable (see [`super::luminaire`]).
     #[error("{}: luminaires[{index}] `{name}`: {reason}", path.display())]
     InvalidLuminaire {

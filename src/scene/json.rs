@@ -57,6 +57,9 @@ struct SceneFile {
     /// Luminaires from photometric files (photometric scenes).
     #[serde(default)]
     luminaires: Vec<super::luminaire::LuminaireFile>,
+    /// The sun: a directional source at infinity.
+    #[serde(default)]
+    sun: Option<super::sun::SunFile>,
 }
 
 #[derive(Deserialize)]
@@ -579,6 +582,15 @@ pub(crate) fn parse_json_scene(
     let luminaires =
         super::luminaire::luminaires(path, dir, file.luminaires, units, metres_per_unit)?;
 
+    let sun = match file.sun {
+        None => None,
+        Some(f) => {
+            let (sun, warning) = super::sun::sun(path, f)?;
+            warnings.extend(warning);
+            Some(sun)
+        }
+    };
+
     let mut scene = Scene {
         name: file.name.unwrap_or_else(|| obj::file_stem(path)),
         materials,
@@ -587,6 +599,7 @@ pub(crate) fn parse_json_scene(
         camera,
         lights,
         luminaires,
+        sun,
         units,
         spheres,
         metres_per_unit,

@@ -49,6 +49,7 @@
 //! | `surfaces[].sphere` | `{"center", "radius", "segments"}`: an analytic sphere for rays, tessellated (`segments` around, even, 4..=1024; `segments^2 / 2` faces, at most [`MAX_SPHERE_FACES`] for all spheres of a scene) for the radiosity pass | segments 32 |
 //! | `lights[]` | point lights `{"position", "intensity", "distribution", "aim"}`, intensity W/sr (photometric: cd) per channel (a number or `[r, g, b]`), >= 0; `distribution` `"isotropic"` (default) or `"cosine"` (`I cos(theta)` about the unit-length-normalised `aim`, required for it), `group` (its lighting group, `crate::batch`) | none |
 //! | `luminaires[]` | photometric scenes: `{"name", "file" (.ies or .ldt, relative to the scene file), "position", "nadir" ([0,0,-1]), "c0" ([1,0,0]), "multiplier" (1), "flux" (lm, rescales the file), "maintenance_factor" (1), "group", "near_field" (false, true or n), "size" ([length, width] m), "color" ([1,1,1], normalised to luminance 1), "tilt" (degrees, for TILT tables)}`; see [`luminaire`] | none |
+//! | `sun` | a directional source at infinity: `{"direction" (the way the light travels), "illuminance" (E_n on a plane perpendicular to the rays, W/m² or lx, a number or [r, g, b])}`, or `{"latitude", "longitude", "date": "YYYY-MM-DD", "time": "HH:MM[:SS]", "utc_offset" (hours), "illuminance"}` with optional `elevation`, `pressure`, `temperature`, `delta_t`, `north` ([0,1,0]), `up` ([0,0,1]) (NREL SPA, Reda & Andreas 2004); see [`sun`]. Below the horizon: a warning, and the sun is off | none |
 //! | `meshing.max_edge` | longest patch edge, scene units, finite and > 0 | none (caller decides) |
 //! | `camera.position` | eye point, scene units | required in `camera` |
 //! | `camera.look_at` | point the view centre passes through | required in `camera` |
@@ -81,9 +82,12 @@ mod error;
 mod json;
 pub mod luminaire;
 mod obj;
+pub mod spa;
+pub mod sun;
 
 pub use error::SceneError;
 pub use luminaire::{Luminaire, Units};
+pub use sun::Sun;
 
 use std::path::{Path, PathBuf};
 
@@ -513,6 +517,9 @@ pub struct Scene {
     pub lights: Vec<PointLight>,
     /// Luminaires (scene key `luminaires`, photometric scenes only), validated.
     pub luminaires: Vec<Luminaire>,
+    /// The sun (scene key `sun`, [`sun`]), validated; present but off ([`Sun::is_lit`]) when
+    /// below the horizon.
+    pub sun: Option<Sun>,
     /// The system of units (scene key `units`).
     pub units: Units,
     /// Render-only specular spheres (scene key `spheres`, JSON only), validated.
@@ -545,6 +552,7 @@ impl Scene {
             camera: None,
             lights: Vec::new(),
             luminaires: Vec::new(),
+            sun: None,
             units: Units::Radiometric,
             spheres: Vec::new(),
             metres_per_unit: 1.0,
