@@ -208,7 +208,8 @@ pub struct EnergyBalance {
     pub reflected: Rgb,
     /// Power not yet passed on (progressive shooting stopped at its tolerance); 0 otherwise.
     pub unshot: Rgb,
-    /// `sum_i A_i H_pt_i`: point-light power arriving on patch fronts (the first shot), W.
+    /// `sum_i A_i H_pt_i`: the power of the point lights, luminaires and sun arriving on
+    /// patch fronts (the first shot), W.
     pub point_lights: Rgb,
 }
 
@@ -805,8 +806,8 @@ pub fn lint(scene: &Scene, solved: &Solved) -> Vec<String> {
     said.extend(near_field_warnings(scene, solved));
     if emitted <= 0.0 && lights <= 0.0 {
         said.push(
-            "the scene has no light source (no surface emits, no point light or luminaire): every \
-             radiosity and irradiance is zero"
+            "the scene has no light source (no surface emits, no point light, luminaire or sun \
+             above the horizon): every radiosity and irradiance is zero"
                 .to_string(),
         );
     }

@@ -45,5 +45,7 @@ mod contacts;
 mod luminaires;
 // The kept fuzz corpus and regression inputs replayed: no panic, finite photometry.
 mod fuzz_corpus;
+// The sun (issue 16): exact direct light and shadows, first shot, solar position, bad input.
+mod sun;
 // Batch runs (issue 17): superposition against direct solves, resume, shards, merge, errors.
 mod batch;

@@ -141,6 +141,9 @@ pub fn report_json(
     if !scene.luminaires.is_empty() {
         report["luminaires"] = luminaires_json(scene, solved);
     }
+    if let Some(sun) = &scene.sun {
+        report["sun"] = sun_json(sun);
+    }
     if !scene.calculations.is_empty() && scene.calculations.len() == calculations.len() {
         report["calculations"] =
             crate::calc::output::calculations_json(&scene.calculations, calculations, scene.units);
@@ -164,6 +167,39 @@ fn units_json(scene: &Scene) -> Value {
         v["luminance"] = json!("cd/m^2 = radiosity / pi (Lambertian)");
         v["photometric_scalar"] =
             json!("Y = 0.2126 R + 0.7152 G + 0.0722 B (Rec. 709 weights), in lx for illuminance_y");
+    }
+    v
+}
+
+/// The `sun` key: the direction its light travels, its altitude and azimuth (degrees, from
+/// north through east), `E_n`, whether it is lit, and what gave its position (with the
+/// place, instant and SPA's zenith when computed).
+fn sun_json(sun: &crate::scene::Sun) -> Value {
+    let mut v = json!({
+        "direction": v3(sun.direction),
+        "altitude_deg": finite(sun.altitude_deg()),
+        "azimuth_deg": finite(sun.azimuth_deg()),
+        "illuminance": sun.illuminance,
+        "lit": sun.is_lit(),
+        "up": v3(sun.up),
+        "north": v3(sun.north),
+        "algorithm": sun.algorithm(),
+    });
+    if let Some((o, p)) = &sun.solar {
+        v["position"] = json!({
+            "date": format!("{:04}-{:02}-{:02}", o.year, o.month, o.day),
+            "time": format!("{:02}:{:02}:{:02}", o.hour, o.minute, o.second),
+            "utc_offset": o.utc_offset,
+            "latitude": o.latitude,
+            "longitude": o.longitude,
+            "elevation_m": o.elevation,
+            "pressure_mbar": o.pressure,
+            "temperature_c": o.temperature,
+            "delta_t_s": o.delta_t,
+            "zenith_deg": finite(p.zenith),
+            "azimuth_deg": finite(p.azimuth),
+            "julian_day": finite(p.julian_day),
+        });
     }
     v
 }

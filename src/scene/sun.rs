@@ -126,6 +126,49 @@ impl Sun {
         }
     }
 
+    /// The summary's line: direction, altitude, azimuth, `E_n` (in `irradiance` units) and
+    /// what gave the position, or that the sun is off.
+    pub fn summary(&self, irradiance: &str) -> String {
+        let d = self.direction;
+        let state = if self.is_lit() {
+            String::new()
+        } else if !self.is_up() {
+            " — below the horizon: off".to_string()
+        } else {
+            " — no illuminance: off".to_string()
+        };
+        let e = self.illuminance;
+        let when = match &self.solar {
+            Some((o, p)) => format!(
+                " at {:04}-{:02}-{:02} {:02}:{:02}:{:02} UTC{:+}, {}° N {}° E (zenith {:.5}°)",
+                o.year,
+                o.month,
+                o.day,
+                o.hour,
+                o.minute,
+                o.second,
+                o.utc_offset,
+                o.latitude,
+                o.longitude,
+                p.zenith
+            ),
+            None => String::new(),
+        };
+        format!(
+            "sun: light travels [{:.6}, {:.6}, {:.6}], altitude {:.4}°, azimuth {:.4}° (from \
+             north through east), E_n [{}, {}, {}] {irradiance}; {}{when}{state}",
+            d.x,
+            d.y,
+            d.z,
+            self.altitude_deg(),
+            self.azimuth_deg(),
+            e[0],
+            e[1],
+            e[2],
+            self.algorithm()
+        )
+    }
+
     /// The light's travel direction for a sun at topocentric `zenith` and `azimuth` (degrees,
     /// eastward from north) in the frame `(north, east = north × up, up)`:
     /// `−(sin θ (cos Φ north + sin Φ east) + cos θ up)`.

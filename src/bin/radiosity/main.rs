@@ -1487,10 +1487,19 @@ fn print_summary(
     if !scene.luminaires.is_empty() {
         println!("{}", luminaires_line(scene));
     }
+    if let Some(sun) = &scene.sun {
+        println!("{}", sun.summary(scene.units.irradiance()));
+    }
     println!("power emitted  {} {pw}", fmt3(e.emitted));
     if let Some(d) = &solved.direct {
+        // The sun's share of `radiated` is what crosses the mesh's bounding box.
+        let radiated = if scene.sun.as_ref().is_some_and(|s| s.is_lit()) {
+            "radiated, the sun's crossing the scene's bounding box"
+        } else {
+            "radiated"
+        };
         println!(
-            "point sources  {} {pw} arriving on patch fronts (of {} {pw} radiated; {} shadow rays)",
+            "point sources  {} {pw} arriving on patch fronts (of {} {pw} {radiated}; {} shadow rays)",
             fmt3(d.incident),
             fmt3(d.radiated),
             d.shadow_rays
