@@ -65,12 +65,21 @@ fn an_unobstructed_floor_gets_e_n_sin_altitude_at_every_point_and_patch() {
     let sin_alt = -dz / (dx * dx + dy * dy + dz * dz).sqrt();
     let e_n = [90_000.0, 80_000.0, 70_000.0];
     let points: Vec<DVec3> = (0..7)
-        .map(|k| DVec3::new(-1.8 + 0.6 * f64::from(k), 0.37 * f64::from(k % 3) - 0.4, 0.0))
+        .map(|k| {
+            DVec3::new(
+                -1.8 + 0.6 * f64::from(k),
+                0.37 * f64::from(k % 3) - 0.4,
+                0.0,
+            )
+        })
         .collect();
     let text = scene_text(
         &[quad("floor", "w", FLOOR)],
         &format!(r#"{{"direction": [{dx}, {dy}, {dz}], "illuminance": {e_n:?}}}"#),
-        &format!(r#", "meshing": {{"max_edge": 0.5}}{}"#, calc_points(&points)),
+        &format!(
+            r#", "meshing": {{"max_edge": 0.5}}{}"#,
+            calc_points(&points)
+        ),
     );
     let s = parse(&text).expect("a sunlit floor");
     let solved = common::solve(&s, &SolveOptions::default());
@@ -163,7 +172,10 @@ fn the_shadow_of_an_overhang_has_its_closed_form_area_within_the_stated_error() 
     let stated = var.sqrt() / full;
     // Measured (64 rays per patch): shadow 0.96484 vs 0.96603 (difference 1.2e-3), stated
     // error 1.14e-2, 17 patches in penumbra.
-    assert!(penumbra > 10 && stated > 0.0 && stated < 0.02, "{stated} {penumbra}");
+    assert!(
+        penumbra > 10 && stated > 0.0 && stated < 0.02,
+        "{stated} {penumbra}"
+    );
     assert!(
         (shadow - closed).abs() <= 3.0 * stated,
         "shadow {shadow} vs closed form {closed} (stated error {stated})"
@@ -239,15 +251,51 @@ fn roof_light_room() -> Vec<String> {
     let (w, h) = (4.0, 3.0);
     let (a, b) = (1.5, 2.5);
     vec![
-        quad("floor", "w", [[0.0, 0.0, 0.0], [w, 0.0, 0.0], [w, w, 0.0], [0.0, w, 0.0]]),
-        quad("south", "w", [[0.0, 0.0, 0.0], [0.0, 0.0, h], [w, 0.0, h], [w, 0.0, 0.0]]),
-        quad("north", "w", [[0.0, w, 0.0], [w, w, 0.0], [w, w, h], [0.0, w, h]]),
-        quad("west", "w", [[0.0, 0.0, 0.0], [0.0, w, 0.0], [0.0, w, h], [0.0, 0.0, h]]),
-        quad("east", "w", [[w, 0.0, 0.0], [w, 0.0, h], [w, w, h], [w, w, 0.0]]),
-        quad("roof south", "w", [[0.0, 0.0, h], [0.0, a, h], [w, a, h], [w, 0.0, h]]),
-        quad("roof north", "w", [[0.0, b, h], [0.0, w, h], [w, w, h], [w, b, h]]),
-        quad("roof west", "w", [[0.0, a, h], [0.0, b, h], [a, b, h], [a, a, h]]),
-        quad("roof east", "w", [[b, a, h], [b, b, h], [w, b, h], [w, a, h]]),
+        quad(
+            "floor",
+            "w",
+            [[0.0, 0.0, 0.0], [w, 0.0, 0.0], [w, w, 0.0], [0.0, w, 0.0]],
+        ),
+        quad(
+            "south",
+            "w",
+            [[0.0, 0.0, 0.0], [0.0, 0.0, h], [w, 0.0, h], [w, 0.0, 0.0]],
+        ),
+        quad(
+            "north",
+            "w",
+            [[0.0, w, 0.0], [w, w, 0.0], [w, w, h], [0.0, w, h]],
+        ),
+        quad(
+            "west",
+            "w",
+            [[0.0, 0.0, 0.0], [0.0, w, 0.0], [0.0, w, h], [0.0, 0.0, h]],
+        ),
+        quad(
+            "east",
+            "w",
+            [[w, 0.0, 0.0], [w, 0.0, h], [w, w, h], [w, w, 0.0]],
+        ),
+        quad(
+            "roof south",
+            "w",
+            [[0.0, 0.0, h], [0.0, a, h], [w, a, h], [w, 0.0, h]],
+        ),
+        quad(
+            "roof north",
+            "w",
+            [[0.0, b, h], [0.0, w, h], [w, w, h], [w, b, h]],
+        ),
+        quad(
+            "roof west",
+            "w",
+            [[0.0, a, h], [0.0, b, h], [a, b, h], [a, a, h]],
+        ),
+        quad(
+            "roof east",
+            "w",
+            [[b, a, h], [b, b, h], [w, b, h], [w, a, h]],
+        ),
     ]
 }
 
@@ -280,7 +328,10 @@ fn a_sunlit_room_with_a_roof_opening_agrees_with_the_path_traced_reference() {
         .collect();
     let text = scene_text(
         &roof_light_room(),
-        &format!(r#"{{"direction": {:?}, "illuminance": 1000}}"#, d.to_array()),
+        &format!(
+            r#"{{"direction": {:?}, "illuminance": 1000}}"#,
+            d.to_array()
+        ),
         &format!(
             r#", "meshing": {{"max_edge": 0.25}}, "calculations": [{{"name": "pts", "points": [{}]}}]"#,
             listed.join(",")
@@ -364,7 +415,7 @@ fn the_sun_from_place_and_time_is_nrel_spas_and_the_report_says_so() {
     // The same sun with north along +x (east = north x up = -y).
     let turned = parse(&scene_text(
         &[quad("floor", "w", FLOOR)],
-        &r#"{"latitude": 39.742476, "longitude": -105.1786, "date": "2003-10-17",
+        r#"{"latitude": 39.742476, "longitude": -105.1786, "date": "2003-10-17",
         "time": "12:30:30", "utc_offset": -7, "elevation": 1830.14, "pressure": 820,
         "temperature": 11, "delta_t": 67, "illuminance": 800, "north": [1, 0, 0]}"#,
         "",
@@ -377,7 +428,10 @@ fn the_sun_from_place_and_time_is_nrel_spas_and_the_report_says_so() {
     let solved = common::solve(&s, &SolveOptions::default());
     let report = radiosity::export::report::report_json(&s, &solved, &solved.timings, &[]);
     let r = &report["sun"];
-    assert!((r["altitude_deg"].as_f64().unwrap() - 39.88838).abs() < 1e-5, "{r}");
+    assert!(
+        (r["altitude_deg"].as_f64().unwrap() - 39.88838).abs() < 1e-5,
+        "{r}"
+    );
     assert!((r["position"]["zenith_deg"].as_f64().unwrap() - 50.11162).abs() < 1e-5);
     assert!(r["algorithm"].as_str().unwrap().contains("NREL SPA"));
     assert_eq!(r["illuminance"], serde_json::json!([800.0, 800.0, 800.0]));
@@ -389,23 +443,80 @@ fn bad_suns_are_refused_naming_the_key() {
     let place = r#""latitude": 48, "longitude": 11, "date": "2024-06-21", "time": "12:00",
         "utc_offset": 2, "illuminance": 1000"#;
     let cases: Vec<(String, &str)> = vec![
-        (r#"{"direction": [0, 0, 0], "illuminance": 1}"#.into(), "direction"),
-        (r#"{"direction": [1e308, 1e308, -1e308], "illuminance": 1}"#.into(), "direction"),
-        (r#"{"direction": [0, 0, -1], "illuminance": -1}"#.into(), "illuminance"),
-        (r#"{"direction": [0, 0, -1], "illuminance": [1, -2, 3]}"#.into(), "illuminance"),
-        (r#"{"direction": [0, 0, -1], "illuminance": 1e300}"#.into(), "illuminance"),
-        (r#"{"direction": [0, 0, -1], "illuminance": 1, "latitude": 3}"#.into(), "latitude"),
-        (r#"{"direction": [0, 0, -1], "illuminance": 1, "up": [0, 0, 0]}"#.into(), "up"),
-        (r#"{"direction": [0, 0, -1], "illuminance": 1, "north": [0, 0, 2]}"#.into(), "north"),
-        (format!("{{{}}}", place.replace(r#""latitude": 48"#, r#""latitude": 91"#)), "latitude"),
-        (format!("{{{}}}", place.replace(r#""longitude": 11"#, r#""longitude": -181"#)), "longitude"),
-        (format!("{{{}}}", place.replace("2024-06-21", "2023-02-29")), "date"),
-        (format!("{{{}}}", place.replace("2024-06-21", "21/06/2024")), "date"),
+        (
+            r#"{"direction": [0, 0, 0], "illuminance": 1}"#.into(),
+            "direction",
+        ),
+        (
+            r#"{"direction": [1e308, 1e308, -1e308], "illuminance": 1}"#.into(),
+            "direction",
+        ),
+        (
+            r#"{"direction": [0, 0, -1], "illuminance": -1}"#.into(),
+            "illuminance",
+        ),
+        (
+            r#"{"direction": [0, 0, -1], "illuminance": [1, -2, 3]}"#.into(),
+            "illuminance",
+        ),
+        (
+            r#"{"direction": [0, 0, -1], "illuminance": 1e300}"#.into(),
+            "illuminance",
+        ),
+        (
+            r#"{"direction": [0, 0, -1], "illuminance": 1, "latitude": 3}"#.into(),
+            "latitude",
+        ),
+        (
+            r#"{"direction": [0, 0, -1], "illuminance": 1, "up": [0, 0, 0]}"#.into(),
+            "up",
+        ),
+        (
+            r#"{"direction": [0, 0, -1], "illuminance": 1, "north": [0, 0, 2]}"#.into(),
+            "north",
+        ),
+        (
+            format!(
+                "{{{}}}",
+                place.replace(r#""latitude": 48"#, r#""latitude": 91"#)
+            ),
+            "latitude",
+        ),
+        (
+            format!(
+                "{{{}}}",
+                place.replace(r#""longitude": 11"#, r#""longitude": -181"#)
+            ),
+            "longitude",
+        ),
+        (
+            format!("{{{}}}", place.replace("2024-06-21", "2023-02-29")),
+            "date",
+        ),
+        (
+            format!("{{{}}}", place.replace("2024-06-21", "21/06/2024")),
+            "date",
+        ),
         (format!("{{{}}}", place.replace("12:00", "25:00")), "time"),
-        (format!("{{{}}}", place.replace("12:00", "12:00:75")), "time"),
-        (format!("{{{}}}", place.replace(r#""utc_offset": 2"#, r#""utc_offset": 120"#)), "utc_offset"),
-        (format!("{{{}}}", place.replace(r#""utc_offset": 2, "#, "")), "utc_offset"),
-        (format!("{{{}}}", place.replace(r#""date": "2024-06-21", "#, "")), "date"),
+        (
+            format!("{{{}}}", place.replace("12:00", "12:00:75")),
+            "time",
+        ),
+        (
+            format!(
+                "{{{}}}",
+                place.replace(r#""utc_offset": 2"#, r#""utc_offset": 120"#)
+            ),
+            "utc_offset",
+        ),
+        (
+            format!("{{{}}}", place.replace(r#""utc_offset": 2, "#, "")),
+            "utc_offset",
+        ),
+        (
+            format!("{{{}}}", place.replace(r#""date": "2024-06-21", "#, "")),
+            "date",
+        ),
         (format!("{{{}, \"pressure\": 0}}", place), "pressure"),
     ];
     for (sun, key) in cases {
@@ -478,7 +589,10 @@ fn a_sun_below_the_horizon_is_warned_about_and_off() {
 #[test]
 fn the_sample_scene_solves_renders_and_its_summary_names_the_sun() {
     let dir = common::tempdir();
-    let scene = format!("{}/data/scenes/sunlit_room.json", env!("CARGO_MANIFEST_DIR"));
+    let scene = format!(
+        "{}/data/scenes/sunlit_room.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let out = dir.path().join("out");
     let run = common::run_cli(&[
         "render",

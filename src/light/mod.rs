@@ -43,11 +43,11 @@ use crate::trace::TraceMesh;
 
 pub use emitter::{emitting_patches, is_emitter, Emitters};
 pub use luminaire::Luminaires;
-pub use sun::SunLight;
 pub use point::{
     direct_irradiance, patch_solid_angle, triangle_solid_angle, Arrival, DirectLight, PointLights,
     DEFAULT_LIGHT_SAMPLES,
 };
+pub use sun::SunLight;
 
 /// A point that receives light, on the front side of its surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -210,7 +210,12 @@ pub fn sources<'a>(scene: &'a Scene, mesh: &Mesh, emission: &[Rgb]) -> Vec<Light
     }
     if let Some(sun) = scene.sun.as_ref().filter(|s| s.is_lit()) {
         let element = delta_sources(scene) - 1;
-        out.push(Light::Sun(SunLight::new(sun, mesh, &scene.spheres, element)));
+        out.push(Light::Sun(SunLight::new(
+            sun,
+            mesh,
+            &scene.spheres,
+            element,
+        )));
     }
     out
 }

@@ -77,7 +77,9 @@ pub struct DirectLight {
     pub std_error: Vec<Rgb>,
     /// `sum_i A_i H_pt_i`: the point lights' power arriving on the fronts of patches, W.
     pub incident: Rgb,
-    /// `sum_l 4 pi I_l`: the power they radiate, W.
+    /// The power the sources radiate, W: `sum_l 4 pi I_l` for point lights, the flux for
+    /// luminaires, and for the sun `E_n` times the mesh's bounding box projected along its
+    /// rays ([`super::sun`]).
     pub radiated: Rgb,
     /// Shadow rays cast.
     pub shadow_rays: u64,

@@ -191,8 +191,7 @@ impl LightSource for SunLight {
         out: &mut Irradiance,
     ) {
         let cos = self.normal_share(at.normal);
-        if cos <= 0.0 || at.geometric.dot(-self.direction) <= 0.0 || self.illuminance.is_black()
-        {
+        if cos <= 0.0 || at.geometric.dot(-self.direction) <= 0.0 || self.illuminance.is_black() {
             return;
         }
         out.shadow_rays += 1;

@@ -212,11 +212,7 @@ pub fn solar_position(obs: &Observation) -> SolarPosition {
     );
     let nu = nu0 + dpsi * epsilon.to_radians().cos();
 
-    let (lr, er, br) = (
-        lambda.to_radians(),
-        epsilon.to_radians(),
-        beta.to_radians(),
-    );
+    let (lr, er, br) = (lambda.to_radians(), epsilon.to_radians(), beta.to_radians());
     let alpha = limit_degrees(
         (lr.sin() * er.cos() - br.tan() * er.sin())
             .atan2(lr.cos())
@@ -232,8 +228,8 @@ pub fn solar_position(obs: &Observation) -> SolarPosition {
     let x = u.cos() + obs.elevation / 6_378_140.0 * phi.cos();
     let y = 0.996_647_19 * u.sin() + obs.elevation / 6_378_140.0 * phi.sin();
     let d_alpha = (-x * xi.sin() * h.sin()).atan2(delta.cos() - x * xi.sin() * h.cos());
-    let delta_p = ((delta.sin() - y * xi.sin()) * d_alpha.cos())
-        .atan2(delta.cos() - x * xi.sin() * h.cos());
+    let delta_p =
+        ((delta.sin() - y * xi.sin()) * d_alpha.cos()).atan2(delta.cos() - x * xi.sin() * h.cos());
     let h_p = h - d_alpha;
 
     let e0 = (phi.sin() * delta_p.sin() + phi.cos() * delta_p.cos() * h_p.cos())
@@ -397,15 +393,15 @@ const L3: [[f64; 3]; 7] = [
     [1.0, 5.97, 242.73],
 ];
 /// Table A4.2, `L4`: `(A, B, C)` of the terms `A cos(B + C JME)`.
+#[allow(clippy::approx_constant)] // the paper's printed phases (3.142, 3.14), not pi
 const L4: [[f64; 3]; 3] = [
     [114.0, 3.142, 0.0],
     [8.0, 4.13, 6283.08],
     [1.0, 3.84, 12566.15],
 ];
 /// Table A4.2, `L5`: `(A, B, C)` of the terms `A cos(B + C JME)`.
-const L5: [[f64; 3]; 1] = [
-    [1.0, 3.14, 0.0],
-];
+#[allow(clippy::approx_constant)] // the paper's printed phases (3.142, 3.14), not pi
+const L5: [[f64; 3]; 1] = [[1.0, 3.14, 0.0]];
 /// Table A4.2, `B0`: `(A, B, C)` of the terms `A cos(B + C JME)`.
 const B0: [[f64; 3]; 5] = [
     [280.0, 3.199, 84334.662],
@@ -415,10 +411,7 @@ const B0: [[f64; 3]; 5] = [
     [32.0, 4.0, 1577.34],
 ];
 /// Table A4.2, `B1`: `(A, B, C)` of the terms `A cos(B + C JME)`.
-const B1: [[f64; 3]; 2] = [
-    [9.0, 3.9, 5507.55],
-    [6.0, 1.73, 5223.69],
-];
+const B1: [[f64; 3]; 2] = [[9.0, 3.9, 5507.55], [6.0, 1.73, 5223.69]];
 /// Table A4.2, `R0`: `(A, B, C)` of the terms `A cos(B + C JME)`.
 const R0: [[f64; 3]; 40] = [
     [100013989.0, 0.0, 0.0],
@@ -463,6 +456,7 @@ const R0: [[f64; 3]; 40] = [
     [26.0, 4.59, 10447.39],
 ];
 /// Table A4.2, `R1`: `(A, B, C)` of the terms `A cos(B + C JME)`.
+#[allow(clippy::approx_constant)] // the paper's printed phases (3.142, 3.14), not pi
 const R1: [[f64; 3]; 10] = [
     [103019.0, 1.10749, 6283.07585],
     [1721.0, 1.0644, 12566.1517],
@@ -476,6 +470,7 @@ const R1: [[f64; 3]; 10] = [
     [9.0, 0.27, 5486.78],
 ];
 /// Table A4.2, `R2`: `(A, B, C)` of the terms `A cos(B + C JME)`.
+#[allow(clippy::approx_constant)] // the paper's printed phases (3.142, 3.14), not pi
 const R2: [[f64; 3]; 6] = [
     [4359.0, 5.7846, 6283.0758],
     [124.0, 5.579, 12566.152],
@@ -485,14 +480,9 @@ const R2: [[f64; 3]; 6] = [
     [3.0, 5.47, 18849.23],
 ];
 /// Table A4.2, `R3`: `(A, B, C)` of the terms `A cos(B + C JME)`.
-const R3: [[f64; 3]; 2] = [
-    [145.0, 4.273, 6283.076],
-    [7.0, 3.92, 12566.15],
-];
+const R3: [[f64; 3]; 2] = [[145.0, 4.273, 6283.076], [7.0, 3.92, 12566.15]];
 /// Table A4.2, `R4`: `(A, B, C)` of the terms `A cos(B + C JME)`.
-const R4: [[f64; 3]; 1] = [
-    [4.0, 2.56, 6283.08],
-];
+const R4: [[f64; 3]; 1] = [[4.0, 2.56, 6283.08]];
 /// Table A4.3: the nutation terms' `(a, b, c, d)` (units of 0.0001 arcsec) and the
 /// multiples `Y_0..Y_4` of the arguments `X_0..X_4`.
 const NUTATION: [([f64; 4], [i8; 5]); 63] = [
@@ -589,8 +579,16 @@ mod tests {
         let obs = example();
         let pos = solar_position(&obs);
         assert!((pos.julian_day - 2_452_930.312_847).abs() < 1e-6, "{pos:?}");
-        assert!((pos.zenith - 50.11162).abs() < 1e-5, "zenith {}", pos.zenith);
-        assert!((pos.azimuth - 194.34024).abs() < 1e-5, "azimuth {}", pos.azimuth);
+        assert!(
+            (pos.zenith - 50.11162).abs() < 1e-5,
+            "zenith {}",
+            pos.zenith
+        );
+        assert!(
+            (pos.azimuth - 194.34024).abs() < 1e-5,
+            "azimuth {}",
+            pos.azimuth
+        );
         // Table A5.1's intermediate values.
         let jde = pos.julian_day + 67.0 / 86_400.0;
         let jce = (jde - 2_451_545.0) / 36_525.0;
@@ -620,8 +618,8 @@ mod tests {
     /// positive).
     fn noaa(jd: f64, latitude: f64, longitude: f64) -> [f64; 3] {
         let jc = (jd - 2_451_545.0) / 36_525.0;
-        let l0 = (280.46646 + jc * (36_000.76983 + jc * 0.0003032)).rem_euclid(360.0);
-        let m = 357.52911 + jc * (35_999.05029 - 0.0001537 * jc);
+        let l0 = (280.46646 + jc * (36_000.769_83 + jc * 0.0003032)).rem_euclid(360.0);
+        let m = 357.52911 + jc * (35_999.050_29 - 0.0001537 * jc);
         let e = 0.016708634 - jc * (0.000042037 + 0.0000001267 * jc);
         let mr = m.to_radians();
         let c = mr.sin() * (1.914602 - jc * (0.004817 + 0.000014 * jc))
@@ -629,7 +627,8 @@ mod tests {
             + (3.0 * mr).sin() * 0.000289;
         let omega = (125.04 - 1934.136 * jc).to_radians();
         let app = (l0 + c - 0.00569 - 0.00478 * omega.sin()).to_radians();
-        let obliq0 = 23.0 + (26.0 + (21.448 - jc * (46.815 + jc * (0.00059 - jc * 0.001813))) / 60.0) / 60.0;
+        let obliq0 =
+            23.0 + (26.0 + (21.448 - jc * (46.815 + jc * (0.00059 - jc * 0.001813))) / 60.0) / 60.0;
         let obliq = (obliq0 + 0.00256 * omega.cos()).to_radians();
         let decl = (obliq.sin() * app.sin()).asin();
         let y = (obliq / 2.0).tan().powi(2);
@@ -681,12 +680,18 @@ mod tests {
                 temperature: 15.0,
             };
             let pos = solar_position(&obs);
-            let (t, p) = ((90.0 - pos.true_elevation).to_radians(), pos.azimuth.to_radians());
+            let (t, p) = (
+                (90.0 - pos.true_elevation).to_radians(),
+                pos.azimuth.to_radians(),
+            );
             let ours = [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
             let theirs = noaa(pos.julian_day, lat, lon);
             let dot: f64 = ours.iter().zip(theirs).map(|(a, b)| a * b).sum();
             let angle = dot.clamp(-1.0, 1.0).acos().to_degrees();
-            assert!(angle < 0.02, "{year}-{month}-{day} {hour}:{minute} at {lat}, {lon}: {angle}° apart ({pos:?})");
+            assert!(
+                angle < 0.02,
+                "{year}-{month}-{day} {hour}:{minute} at {lat}, {lon}: {angle}° apart ({pos:?})"
+            );
             worst = worst.max(angle);
         }
         assert!(worst > 0.0);

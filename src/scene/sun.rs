@@ -90,7 +90,11 @@ impl Sun {
 
     /// Altitude above the horizon, degrees: `asin(−d · up)`.
     pub fn altitude_deg(&self) -> f64 {
-        self.toward().dot(self.up).clamp(-1.0, 1.0).asin().to_degrees()
+        self.toward()
+            .dot(self.up)
+            .clamp(-1.0, 1.0)
+            .asin()
+            .to_degrees()
     }
 
     /// Azimuth of the sun, degrees eastward from north in [0, 360) (0 at the zenith).
@@ -311,14 +315,15 @@ pub(crate) fn sun(path: &Path, file: SunFile) -> Result<(Sun, Option<String>), S
             ));
         }
     }
-    let number = |key: &str, v: Option<f64>, default: f64, ok: &dyn Fn(f64) -> bool, range: &str| {
-        let v = v.unwrap_or(default);
-        if v.is_finite() && ok(v) {
-            Ok(v)
-        } else {
-            Err(bad(key, format!("{v} must be finite and in {range}")))
-        }
-    };
+    let number =
+        |key: &str, v: Option<f64>, default: f64, ok: &dyn Fn(f64) -> bool, range: &str| {
+            let v = v.unwrap_or(default);
+            if v.is_finite() && ok(v) {
+                Ok(v)
+            } else {
+                Err(bad(key, format!("{v} must be finite and in {range}")))
+            }
+        };
     let latitude = number(
         "latitude",
         file.latitude,
@@ -508,7 +513,9 @@ mod tests {
         assert!(parse_date("2000-02-29").is_ok());
         assert_eq!(parse_time("12:30"), Ok((12, 30, 0.0)));
         assert_eq!(parse_time("12:30:30.5"), Ok((12, 30, 30.5)));
-        for bad in ["24:00", "12:60", "12:00:60", "1:00", "12:00:-1", "12", "ab:cd"] {
+        for bad in [
+            "24:00", "12:60", "12:00:60", "1:00", "12:00:-1", "12", "ab:cd",
+        ] {
             assert!(parse_time(bad).is_err(), "{bad}");
         }
     }
@@ -520,18 +527,30 @@ mod tests {
         let (s, warning) = load(r#"{"direction": [0, -2, -2], "illuminance": 1000}"#).unwrap();
         assert!(warning.is_none());
         assert!((s.direction.length() - 1.0).abs() < 1e-15);
-        assert!((s.altitude_deg() - 45.0).abs() < 1e-12, "{}", s.altitude_deg());
+        assert!(
+            (s.altitude_deg() - 45.0).abs() < 1e-12,
+            "{}",
+            s.altitude_deg()
+        );
         assert!(s.azimuth_deg().abs() < 1e-12, "{}", s.azimuth_deg());
         // Toward the sun is +x = east: azimuth 90.
         let (s, _) = load(r#"{"direction": [-1, 0, -1], "illuminance": 1}"#).unwrap();
-        assert!((s.azimuth_deg() - 90.0).abs() < 1e-12, "{}", s.azimuth_deg());
+        assert!(
+            (s.azimuth_deg() - 90.0).abs() < 1e-12,
+            "{}",
+            s.azimuth_deg()
+        );
         // A y-up scene with north -z: east = north x up = -z x y = +x.
         let (s, _) = load(
             r#"{"direction": [0, -1, -1], "illuminance": 1, "up": [0, 1, 0], "north": [0, 0, -1]}"#,
         )
         .unwrap();
         assert!((s.altitude_deg() - 45.0).abs() < 1e-12);
-        assert!((s.azimuth_deg() - 180.0).abs() < 1e-12, "{}", s.azimuth_deg());
+        assert!(
+            (s.azimuth_deg() - 180.0).abs() < 1e-12,
+            "{}",
+            s.azimuth_deg()
+        );
         assert!((s.east() - DVec3::X).length() < 1e-15);
     }
 
