@@ -623,3 +623,69 @@ fn the_sample_scene_solves_renders_and_its_summary_names_the_sun() {
     assert!(report["sun"]["altitude_deg"].as_f64().unwrap() > 0.0);
     assert!(out.join("sunlit_room.png").exists());
 }
+
+#[test]
+fn the_render_gathers_the_sun_and_its_highlight_behind_the_shared_feeler() {
+    use radiosity::render::{Highlight, RenderMode, RenderOptions, Renderer};
+    use radiosity::sampling::Pcg32;
+    use radiosity::trace::Ray;
+    use std::f64::consts::PI;
+    // A lone shiny floor (rho 0.5, k_s 0.3, n_s 40): at x, the gather's diffuse part is
+    // rho / pi E_n cos and Phong's highlight seen from the mirror direction adds
+    // k_s (n + 2) / (2 pi) E_n cos.
+    let d = DVec3::new(0.3, -0.2, -0.9).normalize();
+    let l = -d;
+    let e_n = 1000.0;
+    let x = DVec3::new(0.4, -0.3, 0.0);
+    let text = |extra: &str| {
+        format!(
+            r#"{{"version": 1, "materials": {{"shiny": {{"reflectance": 0.5, "specular": 0.3,
+                "shininess": 40}}, "black": {{"reflectance": 0}}}},
+                "surfaces": [{}{extra}], "meshing": {{"max_edge": 1}},
+                "sun": {{"direction": {:?}, "illuminance": {e_n}}}}}"#,
+            quad("floor", "shiny", FLOOR),
+            d.to_array()
+        )
+    };
+    let mirror = DVec3::new(-l.x, -l.y, l.z);
+    let eye = x + 2.0 * mirror;
+    let ray = Ray::new(eye, (x - eye).normalize());
+    let options = RenderOptions {
+        mode: RenderMode::Gather,
+        highlight: Highlight::Phong,
+        gather_rays: 4,
+        ..RenderOptions::default()
+    };
+    let s = parse(&text("")).expect("a shiny floor");
+    let solved = common::solve(&s, &SolveOptions::default());
+    let r = Renderer::new(&s, &solved, options).expect("a renderer");
+    let got = r.radiance(&ray, &mut Pcg32::new(1, 0));
+    let cos = l.z;
+    let want = 0.5 / PI * e_n * cos + 0.3 * (40.0 + 2.0) / (2.0 * PI) * e_n * cos;
+    assert!(
+        (got.radiance[0] / want - 1.0).abs() < 1e-9,
+        "{} vs {want}",
+        got.radiance[0]
+    );
+    // A black card on the way to the sun (0.2 square at height 0.5 over x along -d) takes
+    // both the diffuse part and the highlight away: one feeler, shared.
+    let c = x + l * (0.5 / l.z);
+    let card = format!(
+        ", {}",
+        quad(
+            "card",
+            "black",
+            [
+                [c.x - 0.1, c.y - 0.1, c.z],
+                [c.x - 0.1, c.y + 0.1, c.z],
+                [c.x + 0.1, c.y + 0.1, c.z],
+                [c.x + 0.1, c.y - 0.1, c.z],
+            ]
+        )
+    );
+    let s = parse(&text(&card)).expect("a shaded floor");
+    let solved = common::solve(&s, &SolveOptions::default());
+    let r = Renderer::new(&s, &solved, options).expect("a renderer");
+    let got = r.radiance(&ray, &mut Pcg32::new(1, 0));
+    assert_eq!(got.radiance[0], 0.0, "{got:?}");
+}

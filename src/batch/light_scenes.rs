@@ -510,3 +510,35 @@ fn source_norm(lit: &[(&GroupSolution, f64)], n: usize) -> Rgb {
     }
     sq.map(f64::sqrt)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::color::Rgb;
+    use crate::scene::{PointLight, Sun};
+    use glam::DVec3;
+
+    #[test]
+    fn the_sun_is_an_ungrouped_source_lit_by_the_ungrouped_solve_alone() {
+        let mut scene = crate::scene::cornell_box();
+        // The lamp's emission is ungrouped; a point light in group A; the sun in none.
+        scene.lights.push(PointLight::isotropic(
+            DVec3::new(278.0, 400.0, 279.0),
+            Rgb::splat(1.0),
+        ));
+        scene.groups.lights = vec![Some("A".to_string())];
+        scene.sun = Some(Sun::new(DVec3::new(0.1, 0.2, -1.0), Rgb::splat(1e3)));
+        assert_eq!(solve_groups(&scene), vec![Some("A".to_string()), None]);
+        let (a, _) = restrict(&scene, Some("A"));
+        assert!(a.sun.is_none() && a.lights.len() == 1);
+        let (ungrouped, _) = restrict(&scene, None);
+        assert!(ungrouped.sun.is_some() && ungrouped.lights.is_empty());
+        // A scene whose only ungrouped source is the sun still solves that group.
+        for m in &mut scene.materials {
+            m.emission = Rgb::ZERO;
+        }
+        assert_eq!(solve_groups(&scene), vec![Some("A".to_string()), None]);
+        scene.sun = None;
+        assert_eq!(solve_groups(&scene), vec![Some("A".to_string())]);
+    }
+}

@@ -88,6 +88,22 @@ impl SunLight {
         }
     }
 
+    /// The same sun with its bounding sphere grown to enclose `spheres` as well (render-only
+    /// spheres added after the sources were made, e.g. from the command line).
+    pub fn enclosing(&self, spheres: &[SpecularSphere]) -> SunLight {
+        let r = DVec3::splat(self.radius);
+        let (mut lo, mut hi) = (self.centre - r, self.centre + r);
+        for s in spheres {
+            let r = DVec3::splat(s.sphere.radius);
+            (lo, hi) = (lo.min(s.sphere.center - r), hi.max(s.sphere.center + r));
+        }
+        SunLight {
+            centre: (lo + hi) * 0.5,
+            radius: (hi - lo).length() * 0.5,
+            ..*self
+        }
+    }
+
     /// The distance `L = |x − c| + 2 R` (at least 1) of the target at infinity seen from `x`.
     fn reach(&self, x: DVec3) -> f64 {
         ((x - self.centre).length() + 2.0 * self.radius).max(1.0)
@@ -332,6 +348,28 @@ mod tests {
         let e = a.intensity[0] * cos / a.distance_squared;
         assert!((e - 400.0).abs() <= 1e-12 * 400.0, "{e}");
         assert_eq!(a.index, 7);
+    }
+
+    #[test]
+    fn targets_lie_beyond_spheres_added_later() {
+        let m = mesh(vec![floor()], 1.0);
+        let sun = Sun::new(DVec3::new(0.0, 0.0, -1.0), Rgb::splat(1.0));
+        let far = crate::scene::SpecularSphere::new(
+            crate::trace::Sphere {
+                center: DVec3::new(1.0, 0.5, 40.0),
+                radius: 2.0,
+            },
+            1.0,
+            0.0,
+            1.5,
+        );
+        let x = DVec3::new(1.0, 0.5, 0.0);
+        let light = SunLight::new(&sun, &m, &[], 0);
+        // Without the sphere the target stops short of it (z = 2 R + 0 = sqrt 5 < 38).
+        assert!(light.target_from(x).z < 38.0);
+        let grown = light.enclosing(&[far]);
+        assert!(grown.target_from(x).z > 42.0, "{}", grown.target_from(x));
+        assert_eq!(grown.power(), light.power());
     }
 
     #[test]

@@ -461,6 +461,12 @@ impl<'a> Renderer<'a> {
         self.spheres
             .extend(spheres.iter().map(SpecularSphere::traced));
         self.render_only_spheres = spheres.len();
+        // The sun's target at infinity must lie beyond these spheres too.
+        for source in &mut self.sources {
+            if let crate::light::Light::Sun(sun) = source {
+                *sun = sun.enclosing(&spheres);
+            }
+        }
         let geometry: Vec<Sphere> = self.spheres.iter().map(|s| s.sphere).collect();
         self.sphere_index = sphere::SphereIndex::build(&geometry, self.options.accel);
         self.max_depth = max_depth;
