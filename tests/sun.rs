@@ -689,3 +689,27 @@ fn the_render_gathers_the_sun_and_its_highlight_behind_the_shared_feeler() {
     let got = r.radiance(&ray, &mut Pcg32::new(1, 0));
     assert_eq!(got.radiance[0], 0.0, "{got:?}");
 }
+
+#[test]
+fn a_photometric_scene_in_millimetres_gets_the_same_lux() {
+    // E_n is an illuminance (per m²): no length scaling, whatever the unit of coordinates.
+    let floor_mm = FLOOR.map(|v| v.map(|c| c * 1000.0));
+    for (unit, floor, z) in [("m", FLOOR, 0.0), ("mm", floor_mm, 0.0)] {
+        let text = format!(
+            r#"{{"version": 1, "units": "photometric", "length_unit": "{unit}",
+                "materials": {{"black": {{"reflectance": 0}}}},
+                "surfaces": [{}], "meshing": {{"max_edge": {}}},
+                "sun": {{"direction": [0, 0.6, -0.8], "illuminance": 100000}}
+                {}}}"#,
+            quad("floor", "black", floor),
+            if unit == "m" { 1.0 } else { 1000.0 },
+            calc_points(&[DVec3::new(0.1, 0.2, z)])
+        );
+        let s = parse(&text).expect("a photometric floor");
+        let solved = common::solve(&s, &SolveOptions::default());
+        let v = calc(&s, &solved)[0].values[0].value();
+        assert!((v - 80_000.0).abs() <= 1e-9 * 80_000.0, "{unit}: {v} lx");
+        let d = solved.direct.as_ref().expect("a first shot");
+        assert!((d.irradiance[0][1] - 80_000.0).abs() <= 1e-9 * 80_000.0);
+    }
+}
