@@ -16,9 +16,8 @@
 
 use glam::{DVec2, DVec3};
 use meshing::Mesh;
-use rayon::prelude::*;
 
-use super::point::{stratified_points, visible_share, Arrival, DirectLight};
+use super::point::{point_source_share, Arrival, DirectLight};
 use super::{Irradiance, LightSample, LightSource, Receiver, Target};
 use crate::color::Rgb;
 use crate::sampling::Pcg32;
@@ -166,13 +165,13 @@ impl Luminaires<'_> {
         samples: u32,
         seed: u64,
     ) -> DirectLight {
-        let m = (f64::from(samples.max(1)).sqrt().ceil() as u32).max(1);
-        let per_patch: Vec<(Rgb, Rgb, u64)> = (0..mesh.patches.len())
-            .into_par_iter()
-            .map(|i| {
+        DirectLight::shoot(
+            mesh,
+            samples,
+            seed ^ STREAM,
+            self.power(),
+            |i, corners, m, rng| {
                 let patch = &mesh.patches[i];
-                let corners = mesh.patch_polygon(i);
-                let mut rng = Pcg32::new(seed ^ STREAM, i as u64);
                 let (mut h, mut var, mut rays) = (Rgb::ZERO, Rgb::ZERO, 0u64);
                 for p in &self.points {
                     let l = &self.luminaires[p.luminaire];
@@ -186,23 +185,17 @@ impl Luminaires<'_> {
                     if flux.is_nan() || flux <= 0.0 {
                         continue;
                     }
-                    let mut weights = Vec::with_capacity((m * m) as usize);
-                    for (x, density) in stratified_points(&corners, m, &mut rng) {
-                        let d = p.position - x;
-                        let r2 = d.length_squared();
-                        let cos = d.dot(patch.normal) / r2.sqrt();
-                        if cos.is_nan() || cos <= 0.0 {
-                            continue;
-                        }
-                        let lobe = l.photometry.intensity(l.local(-d / r2.sqrt()));
-                        if lobe <= 0.0 {
-                            continue;
-                        }
-                        rays += 1;
-                        let seen = trace.visible(x, i as u32, p.position, i as u32);
-                        weights.push((density * cos * lobe / r2, f64::from(u8::from(seen))));
-                    }
-                    let (vbar, spread) = visible_share(&weights);
+                    let (vbar, spread, cast) = point_source_share(
+                        trace,
+                        i,
+                        corners,
+                        patch.normal,
+                        p.position,
+                        m,
+                        rng,
+                        |w| l.photometry.intensity(l.local(w)),
+                    );
+                    rays += cast;
                     let full = flux / patch.area;
                     for c in 0..3 {
                         h[c] += l.color[c] * full * vbar;
@@ -210,9 +203,8 @@ impl Luminaires<'_> {
                     }
                 }
                 (h, var.map(f64::sqrt), rays)
-            })
-            .collect();
-        DirectLight::from_patches(mesh, per_patch, self.power())
+            },
+        )
     }
 }
 

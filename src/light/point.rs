@@ -251,13 +251,14 @@ pub fn direct_irradiance(
     samples: u32,
     seed: u64,
 ) -> DirectLight {
-    let m = (f64::from(samples.max(1)).sqrt().ceil() as u32).max(1);
-    let per_patch: Vec<(Rgb, Rgb, u64)> = (0..mesh.patches.len())
-        .into_par_iter()
-        .map(|i| {
+    let radiated = PointLights::new(lights).power();
+    DirectLight::shoot(
+        mesh,
+        samples,
+        seed ^ STREAM,
+        radiated,
+        |i, corners, m, rng| {
             let patch = &mesh.patches[i];
-            let corners = mesh.patch_polygon(i);
-            let mut rng = Pcg32::new(seed ^ STREAM, i as u64);
             let (mut h, mut var, mut rays) = (Rgb::ZERO, Rgb::ZERO, 0u64);
             for light in lights {
                 if light.intensity.is_black() {
@@ -267,35 +268,29 @@ pub fn direct_irradiance(
                 // a cosine source `int max(0, w . aim) dOmega = pi F(P -> patch)` with the
                 // exact point-to-polygon factor at `P` about `aim` (front sides only).
                 let omega = match light.aim {
-                    None => patch_solid_angle(&corners, patch.normal, light.position),
+                    None => patch_solid_angle(corners, patch.normal, light.position),
                     Some(aim) => {
                         if (light.position - corners[0]).dot(patch.normal) <= 0.0 {
                             0.0
                         } else {
-                            std::f64::consts::PI * point_to_polygon(light.position, aim, &corners)
+                            std::f64::consts::PI * point_to_polygon(light.position, aim, corners)
                         }
                     }
                 };
                 if omega <= 0.0 {
                     continue;
                 }
-                let mut weights = Vec::with_capacity((m * m) as usize);
-                for (x, density) in stratified_points(&corners, m, &mut rng) {
-                    let d = light.position - x;
-                    let r2 = d.length_squared();
-                    let cos = d.dot(patch.normal) / r2.sqrt();
-                    if cos.is_nan() || cos <= 0.0 {
-                        continue;
-                    }
-                    let lobe = light.distribution(-d / r2.sqrt());
-                    if lobe <= 0.0 {
-                        continue;
-                    }
-                    rays += 1;
-                    let seen = trace.visible(x, i as u32, light.position, i as u32);
-                    weights.push((density * cos * lobe / r2, f64::from(u8::from(seen))));
-                }
-                let (vbar, spread) = visible_share(&weights);
+                let (vbar, spread, cast) = point_source_share(
+                    trace,
+                    i,
+                    corners,
+                    patch.normal,
+                    light.position,
+                    m,
+                    rng,
+                    |w| light.distribution(w),
+                );
+                rays += cast;
                 for c in 0..3 {
                     let full = light.intensity.0[c] * omega / patch.area;
                     h[c] += full * vbar;
@@ -303,9 +298,43 @@ pub fn direct_irradiance(
                 }
             }
             (h, var.map(f64::sqrt), rays)
-        })
-        .collect();
-    DirectLight::from_patches(mesh, per_patch, PointLights::new(lights).power())
+        },
+    )
+}
+
+/// The visible share of a point source at `source` over patch `i` (`corners`, unit `normal`)
+/// from `m x m` stratified points: each point weighted by the source's arrival there,
+/// `cos / r^2` times `lobe(w)` (its relative intensity toward `w`, the unit direction from the
+/// source to the point), behind one shadow ray ([`visible_share`]). Returns the share, its
+/// standard error and the shadow rays cast (points the source does not light cast none).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn point_source_share(
+    trace: &TraceMesh,
+    i: usize,
+    corners: &[DVec3],
+    normal: DVec3,
+    source: DVec3,
+    m: u32,
+    rng: &mut Pcg32,
+    lobe: impl Fn(DVec3) -> f64,
+) -> (f64, f64, u64) {
+    let mut weights = Vec::with_capacity((m * m) as usize);
+    for (x, density) in stratified_points(corners, m, rng) {
+        let d = source - x;
+        let r2 = d.length_squared();
+        let cos = d.dot(normal) / r2.sqrt();
+        if cos.is_nan() || cos <= 0.0 {
+            continue;
+        }
+        let lobe = lobe(-d / r2.sqrt());
+        if lobe <= 0.0 {
+            continue;
+        }
+        let seen = trace.visible(x, i as u32, source, i as u32);
+        weights.push((density * cos * lobe / r2, f64::from(u8::from(seen))));
+    }
+    let (vbar, spread) = visible_share(&weights);
+    (vbar, spread, weights.len() as u64)
 }
 
 /// The weighted visible fraction `Vbar = sum w_k v_k / sum w_k` of `(w_k, v_k)` pairs and its
@@ -323,6 +352,29 @@ pub(crate) fn visible_share(weights: &[(f64, f64)]) -> (f64, f64) {
 }
 
 impl DirectLight {
+    /// The first shot of one kind of source on every patch of `mesh`, patches in parallel:
+    /// `patch(i, corners, m, rng)` gives patch i's `(H, std error, shadow rays)` from `m x m`
+    /// stratified points (`samples` rounded up to a square) and its own stream
+    /// `Pcg32::new(stream, i)`; `radiated` is the sources' power.
+    pub(crate) fn shoot(
+        mesh: &Mesh,
+        samples: u32,
+        stream: u64,
+        radiated: Rgb,
+        patch: impl Fn(usize, &[DVec3], u32, &mut Pcg32) -> (Rgb, Rgb, u64) + Sync,
+    ) -> DirectLight {
+        let m = (f64::from(samples.max(1)).sqrt().ceil() as u32).max(1);
+        let per_patch: Vec<(Rgb, Rgb, u64)> = (0..mesh.patches.len())
+            .into_par_iter()
+            .map(|i| {
+                let corners = mesh.patch_polygon(i);
+                let mut rng = Pcg32::new(stream, i as u64);
+                patch(i, &corners, m, &mut rng)
+            })
+            .collect();
+        DirectLight::from_patches(mesh, per_patch, radiated)
+    }
+
     /// The first shot from per-patch `(H, std error, shadow rays)` and the power `radiated`.
     pub(crate) fn from_patches(
         mesh: &Mesh,

@@ -30,7 +30,6 @@
 
 use glam::{DVec2, DVec3};
 use meshing::Mesh;
-use rayon::prelude::*;
 
 use super::point::{stratified_points, visible_share, Arrival, DirectLight};
 use super::{Irradiance, LightSample, LightSource, Receiver, Target};
@@ -144,28 +143,26 @@ impl SunLight {
         samples: u32,
         seed: u64,
     ) -> DirectLight {
-        let m = (f64::from(samples.max(1)).sqrt().ceil() as u32).max(1);
-        let per_patch: Vec<(Rgb, Rgb, u64)> = (0..mesh.patches.len())
-            .into_par_iter()
-            .map(|i| {
-                let patch = &mesh.patches[i];
-                let cos = self.normal_share(patch.normal);
+        DirectLight::shoot(
+            mesh,
+            samples,
+            seed ^ STREAM,
+            self.power(),
+            |i, corners, m, rng| {
+                let cos = self.normal_share(mesh.patches[i].normal);
                 if cos <= 0.0 || self.illuminance.is_black() {
                     return (Rgb::ZERO, Rgb::ZERO, 0);
                 }
-                let corners = mesh.patch_polygon(i);
-                let mut rng = Pcg32::new(seed ^ STREAM, i as u64);
                 let mut weights = Vec::with_capacity((m * m) as usize);
-                for (x, density) in stratified_points(&corners, m, &mut rng) {
+                for (x, density) in stratified_points(corners, m, rng) {
                     let seen = trace.visible(x, i as u32, self.target_from(x), i as u32);
                     weights.push((density, f64::from(u8::from(seen))));
                 }
                 let (vbar, spread) = visible_share(&weights);
                 let full = self.illuminance * cos;
                 (full * vbar, full * spread, weights.len() as u64)
-            })
-            .collect();
-        DirectLight::from_patches(mesh, per_patch, self.power())
+            },
+        )
     }
 }
 
