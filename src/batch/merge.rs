@@ -39,8 +39,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, BatchError> {
     let mut total: usize = 0;
     let mut owner: BTreeMap<String, PathBuf> = BTreeMap::new();
     let mut lines: Vec<Value> = Vec::new();
+    let out_real = out.canonicalize().ok();
     for dir in dirs {
-        if out.canonicalize().ok().is_some() && out.canonicalize().ok() == dir.canonicalize().ok() {
+        if out_real.is_some() && out_real == dir.canonicalize().ok() {
             return Err(folder_err(
                 out,
                 "--out must not be one of the shard folders".into(),

@@ -27,7 +27,7 @@ use rayon::prelude::*;
 use serde_json::{json, Value};
 
 use crate::calc::output::Stats;
-use crate::pipeline::{PipelineError, Timings};
+use crate::pipeline::Timings;
 
 use super::light_scenes::{self, LightScenes, SharedTimings};
 use super::manifest::{Job, Manifest, Shard};
@@ -421,7 +421,7 @@ pub fn run(
         if let Err(e) = shared {
             for jobs in finishes.values() {
                 for job in jobs {
-                    let status = write_failed(manifest, options, job, &error_text(&e));
+                    let status = write_failed(manifest, options, job, &e.to_string());
                     record(job, &status);
                 }
             }
@@ -450,10 +450,6 @@ pub fn run(
     summary.seconds = start.elapsed().as_secs_f64();
     summary.shared_seconds = shared_nanos.load(Ordering::Relaxed) as f64 * 1e-9;
     Ok(summary)
-}
-
-fn error_text(e: &PipelineError) -> String {
-    e.to_string()
 }
 
 /// The base of a job's line: who it is.
