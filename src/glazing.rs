@@ -19,13 +19,19 @@
 //!   2.34, that CIE 171:2006 uses for its glazed cases (`P(1) = 0.87881`, the absolute
 //!   transmittance of their clear glass; here it is rescaled to `k_t`). The coefficients were
 //!   taken from a public quotation of that algorithm, not from the printed CIE report.
-//! - **diffusing**: a Lambertian transmitter: irradiance H on one side leaves the other as
-//!   diffuse exitance `k_t H`. Parsed and validated; transport does not carry it yet (the solve
-//!   refuses such a scene with an error naming the material: `crate::pipeline`).
+//! - **diffusing**: a Lambertian transmitter (opal or frosted glass, a translucent sheet):
+//!   irradiance H on one face leaves the other as diffuse exitance `k_t H`. The pane is a
+//!   sheet with two faces: the scene gives it a back side (`Scene::add_back_sides`), meshed
+//!   as the front's patches reversed, both faces one-sided in the ray tracer
+//!   (`trace::Bvh::set_one_sided`) so each ray meets the face on its side, and both reflect
+//!   `reflectance`. The coupling `B_front = E + rho H_front + k_t H_back` (and back) enters the
+//!   solve through the source term, iterated to the solver's tolerance
+//!   (`pipeline::solve_coupled`); direct light (sun, sky, points) stops at the pane and
+//!   arrives on the far side only through its radiosity.
 //! - **opaque**: the old two-pass behaviour: `transmission` acts only in renders.
 //!
-//! Every pane reflects `reflectance` diffusely from its front (the back side is black, as for
-//! every surface) and absorbs the rest: per channel `k_d + k_t <= 1` is checked at load, and
+//! A clear pane reflects `reflectance` diffusely from its front (the back side is black, as for
+//! every one-sided surface); a diffusing pane from both faces. Each absorbs the rest: per channel `k_d + k_t <= 1` is checked at load, and
 //! `tau(theta) <= k_t`, so a pane never creates energy.
 
 use crate::color::Rgb;
@@ -188,13 +194,60 @@ pub fn patch_panes(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<Pan
         .collect()
 }
 
-/// The first material of `scene` with diffusing glazing in transport (which the radiosity pass
-/// does not carry yet), if any surface uses one.
-pub fn diffusing_material(scene: &crate::scene::Scene) -> Option<&str> {
+/// The two faces of a diffusing pane's patch: `front` on the pane's surface, `back` the same
+/// place on its back side ([`crate::scene::Scene::add_back_sides`]), and the pane's
+/// transmittance `kt`. Each face passes `kt` times its irradiance on to the other as diffuse
+/// exitance: `B_front = E + rho H_front + kt H_back`, `B_back = rho H_back + kt H_front`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PaneFaces {
+    pub front: u32,
+    pub back: u32,
+    pub kt: Rgb,
+}
+
+/// Every diffusing pane's patch pairs in `mesh` (made by [`crate::pipeline::mesh_surfaces_of`]:
+/// a back side's patches follow its front's, one for one), in patch order of the fronts.
+pub fn diffusing_faces(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<PaneFaces> {
+    let mut out = Vec::new();
+    for (b, surface) in scene.surfaces.iter().enumerate() {
+        let Some(f) = surface.back_of else {
+            continue;
+        };
+        let kt = scene.material_of(f).optics.transmission;
+        let (fronts, backs) = (mesh.surface_patches[f].clone(), mesh.surface_patches[b].clone());
+        debug_assert_eq!(fronts.len(), backs.len());
+        out.extend(
+            fronts
+                .zip(backs)
+                .map(|(front, back)| PaneFaces { front, back, kt }),
+        );
+    }
+    out.sort_by_key(|p| p.front);
+    out
+}
+
+/// The first surface of `scene` made of diffusing glazing that has no back side (a scene
+/// whose materials changed after [`crate::scene::Scene::add_back_sides`] ran), if any.
+pub fn missing_back_side(scene: &crate::scene::Scene) -> Option<&str> {
     (0..scene.surfaces.len())
-        .map(|s| scene.material_of(s))
-        .find(|m| m.optics.glazing == GlazingKind::Diffusing && !m.optics.transmission.is_black())
-        .map(|m| m.name.as_str())
+        .find(|&s| {
+            scene.surfaces[s].back_of.is_none()
+                && scene.material_of(s).is_diffusing_pane()
+                && scene.back_side(s).is_none()
+        })
+        .map(|s| scene.surfaces[s].name.as_str())
+}
+
+/// Each patch's pane for geometric view factors: diffusing panes keep their one-sided faces
+/// (so a pane and its back side are seen from their own sides), everything else is opaque.
+pub fn one_sided_panes(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<Pane> {
+    patch_panes(scene, mesh)
+        .into_iter()
+        .map(|p| match p {
+            Pane::Diffusing { .. } => p,
+            _ => Pane::Opaque,
+        })
+        .collect()
 }
 
 #[cfg(test)]

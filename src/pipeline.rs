@@ -20,7 +20,7 @@ use std::time::Instant;
 
 use meshing::{Mesh, MeshOptions, SurfaceFaces};
 use solvers::{
-    CsrOperator, DenseMatrix, FormFactorRows, Observer, Problem, Reconciliation, Solution, Solver,
+    CsrOperator, DenseMatrix, FormFactorOperator, FormFactorRows, Observer, Problem, Reconciliation, Solution, Solver,
     SolverKind, SolverOptions, Storage,
 };
 
@@ -135,11 +135,10 @@ pub enum PipelineError {
     #[error("scene '{scene}' has no patches to solve")]
     Empty { scene: String },
     #[error(
-        "scene '{scene}': material '{material}' has \"glazing\": \"diffusing\", which the radiosity pass \
-         does not carry yet (a Lambertian transmitter needs both sides of the pane in the solve); use \
-         \"clear\", \"cie171\" or \"opaque\""
+        "scene '{scene}': surface '{surface}' is diffusing glazing without a back side (its material \
+         changed after loading: call Scene::add_back_sides)"
     )]
-    DiffusingGlazing { scene: String, material: String },
+    MissingBackSide { scene: String, surface: String },
     #[error(
         "the dense form-factor matrix for {patches} patches ({matrix} bytes) and the solver's working memory \
          ({working} bytes) need {needed} bytes, over the memory budget of {budget} bytes; about {fits} patches \
@@ -230,10 +229,14 @@ pub struct EnergyBalance {
     pub point_lights: Rgb,
     /// The power clear panes passed on from light meeting their fronts: `sum_i A_i B_i t_i`
     /// over the rows (`t_i`, [`crate::form_factor::RowEstimate::transmitted`]) plus the first
-    /// shot's ([`crate::light::DirectLight::transmitted`]); 0 without clear glass.
+    /// shot's ([`crate::light::DirectLight::transmitted`]), and what diffusing panes passed on
+    /// ([`EnergyBalance::diffusely_transmitted`]); 0 without glazing.
     pub transmitted: Rgb,
     /// The first shot's part of `transmitted`.
     pub direct_transmitted: Rgb,
+    /// The diffusing panes' part of `transmitted`: `sum_i A_i kt_i H_i` over both faces of
+    /// every diffusing pane (what each face passes on to its twin's radiosity; not absorbed).
+    pub diffusely_transmitted: Rgb,
 }
 
 impl EnergyBalance {
@@ -285,6 +288,8 @@ pub struct Solved {
     pub solution: Solution,
     pub energy: EnergyBalance,
     pub timings: Timings,
+    /// How the faces of diffusing panes were coupled ([`solve_coupled`]); None without them.
+    pub pane_coupling: Option<PaneCoupling>,
 }
 
 /// Values at the scene's calculation points and grids ([`crate::calc`]): a final gather at
@@ -339,6 +344,41 @@ impl Progress for NoProgress {
     fn end(&self) {}
 }
 
+/// The patch mesh of `scene`'s surfaces: every surface but the back sides of diffusing panes
+/// meshed by [`meshing::mesh_surfaces`] (imprinted), then each back side made from its
+/// front's patches ([`meshing::Mesh::with_back_sides`]). Every mesh of a scene's surfaces is
+/// made here.
+///
+/// # Errors
+/// [`meshing::MeshError`] from the mesher; [`meshing::MeshError::TooManyPatches`] when the
+/// back sides take the patch count over `options.max_patches`.
+pub fn mesh_surfaces_of(scene: &Scene, options: &MeshOptions) -> Result<Mesh, meshing::MeshError> {
+    let surfaces: Vec<SurfaceFaces> = scene
+        .surfaces
+        .iter()
+        .map(|s| SurfaceFaces {
+            faces: if s.back_of.is_some() {
+                Vec::new()
+            } else {
+                s.faces.clone()
+            },
+        })
+        .collect();
+    let mesh = meshing::mesh_surfaces(&surfaces, options)?;
+    let pairs: Vec<(usize, usize)> = (0..scene.surfaces.len())
+        .filter_map(|b| scene.surfaces[b].back_of.map(|f| (b, f)))
+        .collect();
+    let mesh = mesh.with_back_sides(&pairs);
+    if mesh.patches.len() > options.max_patches {
+        return Err(meshing::MeshError::TooManyPatches {
+            max_edge: options.max_edge,
+            estimated: mesh.patches.len() as u64,
+            budget: options.max_patches,
+        });
+    }
+    Ok(mesh)
+}
+
 /// The mesh of a scene at `max_edge` (see [`SolveOptions::max_edge`]).
 ///
 /// # Errors
@@ -348,20 +388,13 @@ pub fn mesh_scene(scene: &Scene, options: &SolveOptions) -> Result<(Mesh, f64), 
         .max_edge
         .or(scene.max_edge)
         .unwrap_or_else(|| default_max_edge(scene));
-    let surfaces: Vec<SurfaceFaces> = scene
-        .surfaces
-        .iter()
-        .map(|s| SurfaceFaces {
-            faces: s.faces.clone(),
-        })
-        .collect();
     let mesh_options = MeshOptions {
         max_edge,
         crease_angle_deg: options.crease_angle_deg,
         max_patches: options.max_patches,
         imprint: options.imprint,
     };
-    let mesh = meshing::mesh_surfaces(&surfaces, &mesh_options).map_err(|source| match source {
+    let mesh = mesh_surfaces_of(scene, &mesh_options).map_err(|source| match source {
         meshing::MeshError::TooManyPieces { surface, .. } => PipelineError::MeshSurface {
             scene: scene.name.clone(),
             surface: scene
@@ -396,13 +429,20 @@ pub fn default_max_edge(scene: &Scene) -> f64 {
     }
 }
 
-/// Per-patch reflectance and emission from the scene's materials.
+/// Per-patch reflectance and emission from the scene's materials (the back side of a
+/// diffusing pane emits nothing: an emitting pane emits from its front).
 pub fn patch_materials(scene: &Scene, mesh: &Mesh) -> (Vec<Rgb>, Vec<Rgb>) {
     mesh.patches
         .iter()
         .map(|p| {
-            let m = scene.material_of(p.surface.0 as usize);
-            (m.reflectance, m.emission)
+            let s = p.surface.0 as usize;
+            let m = scene.material_of(s);
+            let emission = if scene.surfaces[s].back_of.is_some() {
+                Rgb::ZERO
+            } else {
+                m.emission
+            };
+            (m.reflectance, emission)
         })
         .unzip()
 }
@@ -460,6 +500,9 @@ pub struct Meshed {
     pub area: Vec<f64>,
     /// Per patch, what it does to rays ([`crate::glazing::Pane`]: clear panes are see-through).
     pub panes: Vec<crate::glazing::Pane>,
+    /// The two faces of every diffusing pane's patches ([`crate::glazing::diffusing_faces`]),
+    /// coupled in the solve by [`solve_coupled`]; empty without diffusing glazing.
+    pub pane_faces: Vec<crate::glazing::PaneFaces>,
 }
 
 impl Meshed {
@@ -467,22 +510,23 @@ impl Meshed {
     ///
     /// # Errors
     /// [`PipelineError::Empty`] when the mesh has no patches;
-    /// [`PipelineError::DiffusingGlazing`] when a surface's material is diffusing glazing.
+    /// [`PipelineError::MissingBackSide`] when a diffusing pane has no back side.
     pub fn new(scene: &Scene, mesh: Mesh, max_edge: f64) -> Result<Meshed, PipelineError> {
         if mesh.patches.is_empty() {
             return Err(PipelineError::Empty {
                 scene: scene.name.clone(),
             });
         }
-        if let Some(material) = crate::glazing::diffusing_material(scene) {
-            return Err(PipelineError::DiffusingGlazing {
+        if let Some(surface) = crate::glazing::missing_back_side(scene) {
+            return Err(PipelineError::MissingBackSide {
                 scene: scene.name.clone(),
-                material: material.to_string(),
+                surface: surface.to_string(),
             });
         }
         let (reflectance, emission) = patch_materials(scene, &mesh);
         let area = mesh.patches.iter().map(|p| p.area).collect();
         let panes = crate::glazing::patch_panes(scene, &mesh);
+        let pane_faces = crate::glazing::diffusing_faces(scene, &mesh);
         Ok(Meshed {
             mesh,
             max_edge,
@@ -490,6 +534,7 @@ impl Meshed {
             emission,
             area,
             panes,
+            pane_faces,
         })
     }
 
@@ -612,7 +657,7 @@ impl Transport<'_> {
     pub fn solver_options(&self, options: &SolveOptions) -> SolverOptions {
         let mut solver_options = options.solver_options;
         if matches!(self.factors, Factors::OnDemand(_)) && solver_options.cache_bytes == 0 {
-            let n = self.factors.len() as u64;
+            let n = FormFactorRows::len(&self.factors) as u64;
             let working = options.solver.working_bytes(n as usize, 3) as u64;
             let spare = self.budget.saturating_sub(working);
             solver_options.cache_bytes = usize::try_from(spare / 4 * 3).unwrap_or(usize::MAX);
@@ -845,6 +890,161 @@ pub fn solve_stage(
     Ok(solution?)
 }
 
+/// How the two faces of diffusing panes were coupled in [`solve_coupled`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PaneCoupling {
+    /// Solves run (outer iterations).
+    pub iterations: usize,
+    /// `max |B_k - B_(k-1)| / max |B_k|` over patches and channels, the last iteration's.
+    pub last_change: f64,
+    /// The contraction ratio of the last two changes (None before three solves).
+    pub ratio: Option<f64>,
+    /// Relative error of B left by stopping: `last_change * q / (1 - q)` with `q` the ratio
+    /// (the remaining geometric tail), or `last_change` when it is at the solver's tolerance
+    /// (the inner solves' own noise).
+    pub estimated_error: f64,
+    /// Whether the stopping rule was met within [`MAX_COUPLING_ITERATIONS`].
+    pub converged: bool,
+}
+
+/// The cap of [`solve_coupled`]'s outer iterations.
+pub const MAX_COUPLING_ITERATIONS: usize = 100;
+
+/// Solves `B = S + rho F B` and, with diffusing panes ([`Meshed::pane_faces`]), the coupled
+/// system `B_i = S_i + rho_i H_i + kt_i H_twin(i)` on both faces of each pane, `H = F B + H_pt`,
+/// by an outer fixed-point iteration on the source term: `S^(k) = S + K P H^(k-1)` with `K P`
+/// passing each face's irradiance on to its twin, and each `B^(k)` a full solve by `solve`
+/// (the solver, or a factorisation reused). The iteration is the Neumann series of the
+/// transmission coupling, contracting by the share of light a pane passes on that comes back
+/// to it (< `max kt`); it stops when the change in B is below `tolerance` relative to B, or
+/// when the geometric tail `change * q / (1 - q)` is ([`PaneCoupling`]). Without panes: one
+/// solve of `shot.source`.
+///
+/// Returns the solution (its `residual` the true relative residual of the coupled system,
+/// `max_c ||S(B) - (I - rho F) B||_2 / ||S(B)||_2`, iterations and history summed over the
+/// solves, no solver power bookkeeping: the source changed under it), the final source term
+/// `S(B)` (for post-processing), and the coupling's record.
+///
+/// # Errors
+/// What `solve` or [`Problem::new`] return.
+pub fn solve_coupled(
+    operator: &dyn FormFactorOperator,
+    meshed: &Meshed,
+    shot: &FirstShot,
+    tolerance: f64,
+    mut solve: impl FnMut(&Problem<'_>) -> Result<Solution, PipelineError>,
+) -> Result<(Solution, Vec<Rgb>, Option<PaneCoupling>), PipelineError> {
+    if meshed.pane_faces.is_empty() {
+        let problem = Problem::new(operator, &meshed.reflectance, &shot.source, &meshed.area)?;
+        return Ok((solve(&problem)?, shot.source.clone(), None));
+    }
+    let n = meshed.len();
+    let direct = |i: u32| {
+        shot.direct
+            .as_ref()
+            .map_or(Rgb::ZERO, |d| d.irradiance[i as usize])
+    };
+    // S(H): the base source plus what each face passes on of its twin's irradiance.
+    let coupled = |h: &dyn Fn(u32) -> Rgb| {
+        let mut out = shot.source.clone();
+        for f in &meshed.pane_faces {
+            out[f.back as usize] += f.kt * h(f.front);
+            out[f.front as usize] += f.kt * h(f.back);
+        }
+        out
+    };
+    let mut source = coupled(&direct);
+    let mut fb = vec![Rgb::ZERO; n];
+    let mut previous: Option<Vec<Rgb>> = None;
+    let mut changes: Vec<f64> = Vec::new();
+    let (mut iterations, mut history, mut elapsed) = (0, Vec::new(), std::time::Duration::ZERO);
+    let mut inner_converged = true;
+    loop {
+        let problem = Problem::new(operator, &meshed.reflectance, &source, &meshed.area)?;
+        let mut solution = solve(&problem)?;
+        iterations += solution.iterations;
+        history.extend_from_slice(&solution.history);
+        elapsed += solution.elapsed;
+        inner_converged &= solution.converged;
+        operator.apply(&solution.radiosity, &mut fb);
+        let next = coupled(&|i| fb[i as usize] + direct(i));
+        let scale = solution
+            .radiosity
+            .iter()
+            .flat_map(|b| b.iter().copied())
+            .fold(0.0, f64::max);
+        let change = previous.as_ref().map(|p| {
+            let d = p
+                .iter()
+                .zip(&solution.radiosity)
+                .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+                .fold(0.0, f64::max);
+            if scale > 0.0 {
+                d / scale
+            } else {
+                0.0
+            }
+        });
+        changes.extend(change);
+        let k = changes.len();
+        let ratio = (k >= 2 && changes[k - 2] > 0.0).then(|| changes[k - 1] / changes[k - 2]);
+        let (done, estimated_error) = match (change, ratio) {
+            (None, _) => (false, f64::INFINITY),
+            (Some(c), _) if c <= tolerance => (true, c),
+            (Some(c), Some(q)) if q < 1.0 => {
+                let tail = c * q / (1.0 - q);
+                (tail <= tolerance, tail)
+            }
+            (Some(c), _) => (false, c),
+        };
+        let solves = k + 1;
+        if done || solves >= MAX_COUPLING_ITERATIONS {
+            // The true residual of the coupled system at B (next = S(B)).
+            let residual = (0..3)
+                .map(|c| {
+                    let (mut r2, mut s2) = (0.0, 0.0);
+                    for i in 0..n {
+                        let r = next[i][c] - solution.radiosity[i][c]
+                            + meshed.reflectance[i][c] * fb[i][c];
+                        r2 += r * r;
+                        s2 += next[i][c] * next[i][c];
+                    }
+                    if s2 > 0.0 {
+                        (r2 / s2).sqrt()
+                    } else {
+                        0.0
+                    }
+                })
+                .fold(0.0, f64::max);
+            let record = PaneCoupling {
+                iterations: solves,
+                last_change: change.unwrap_or(0.0),
+                ratio,
+                estimated_error,
+                converged: done,
+            };
+            solution.notes.push(format!(
+                "diffusing glazing: the panes' two faces coupled by {solves} solves (last change \
+                 {:.2e} of max B, estimated error {:.2e}{}); residual of the coupled system \
+                 {residual:.2e}",
+                record.last_change,
+                record.estimated_error,
+                if done { "" } else { ", NOT converged: at the cap" },
+            ));
+            solution.iterations = iterations;
+            solution.history = history;
+            solution.elapsed = elapsed;
+            solution.converged = inner_converged && done;
+            solution.residual = residual;
+            solution.residual_measure = solvers::ResidualMeasure::TrueResidual;
+            solution.power = None;
+            return Ok((solution, next, Some(record)));
+        }
+        previous = Some(solution.radiosity);
+        source = next;
+    }
+}
+
 /// What makes a solved run produce nothing useful or less than it seems, in words for the
 /// summary and the report: a scene with no light source (no emitting surface, no point light:
 /// every radiosity is zero), a `--sparse-threshold` that dropped every form factor, and what
@@ -975,11 +1175,13 @@ pub fn solve_scene(
     timings.form_factors = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let shot = first_shot_stage(scene, &meshed, &trace, options);
-    let factors = &transport.factors;
-    let problem = Problem::new(factors, &meshed.reflectance, &shot.source, &meshed.area)?;
+    let mut shot = first_shot_stage(scene, &meshed, &trace, options);
     let tolerance = options.solver_options.tolerance;
-    let solution = solve_stage(&problem, solver.as_ref(), tolerance, progress)?;
+    let (solution, source, coupling) =
+        solve_coupled(&transport.factors, &meshed, &shot, tolerance, |problem| {
+            solve_stage(problem, solver.as_ref(), tolerance, progress)
+        })?;
+    shot.source = source;
     timings.solve = t.elapsed().as_secs_f64();
 
     let post = post_process(&meshed, method.as_ref(), &transport, &shot, &solution);
@@ -988,6 +1190,7 @@ pub fn solve_scene(
     drop(transport);
     drop(method);
     let mut solved = assemble(meshed, post, shot, solution, solver_name);
+    solved.pane_coupling = coupling;
     timings.total = t_all.elapsed().as_secs_f64();
     solved.timings = timings;
     Ok(solved)
@@ -1014,6 +1217,7 @@ pub fn assemble(
         energy: post.energy,
         solution,
         timings: Timings::default(),
+        pane_coupling: None,
         mesh: meshed.mesh,
         max_edge: meshed.max_edge,
         reflectance: meshed.reflectance,
@@ -1067,6 +1271,7 @@ pub fn post_process(
         add_first_shot(meshed, d, &mut irradiance, &mut energy);
     }
     add_transmitted(&meshed.area, b, &transport.estimates, &mut energy);
+    energy.transmitted += energy.diffusely_transmitted;
     let (radiosity_std_error, irradiance_std_error) = std_errors(meshed, method, rows, b, shot);
     PostProcessed {
         vertex_irradiance: meshed.mesh.vertex_average(&irradiance),
@@ -1120,12 +1325,13 @@ fn add_first_shot(
     energy: &mut EnergyBalance,
 ) {
     for (i, total) in irradiance.iter_mut().enumerate() {
-        let (a, rho) = (meshed.area[i], meshed.reflectance[i]);
+        let (a, rho, kt) = (meshed.area[i], meshed.reflectance[i], diffuse_kt(meshed, i));
         for c in 0..3 {
             let h = direct.irradiance[i][c];
             total[c] += h;
-            energy.absorbed[c] += a * (1.0 - rho[c]) * h;
+            energy.absorbed[c] += a * (1.0 - rho[c] - kt[c]) * h;
             energy.reflected[c] += a * rho[c] * h;
+            energy.diffusely_transmitted[c] += a * kt[c] * h;
         }
     }
     energy.point_lights = direct.incident;
@@ -1152,8 +1358,9 @@ fn add_transmitted(
     if rows.is_black() && energy.direct_transmitted.is_black() {
         return;
     }
-    energy.transmitted = rows + energy.direct_transmitted;
-    energy.absorbed -= energy.transmitted;
+    let clear = rows + energy.direct_transmitted;
+    energy.transmitted += clear;
+    energy.absorbed -= clear;
     energy.escaped += rows;
 }
 
@@ -1227,13 +1434,24 @@ fn implied_irradiance(rows: &dyn FormFactorRows, b: &[Rgb], rho: &[Rgb], s: &[Rg
         .collect()
 }
 
+/// The transmittance a patch passes on diffusely to its twin (the faces of diffusing panes),
+/// zero for every other patch.
+fn diffuse_kt(meshed: &Meshed, i: usize) -> Rgb {
+    match meshed.panes[i] {
+        crate::glazing::Pane::Diffusing { kt } => kt,
+        _ => Rgb::ZERO,
+    }
+}
+
 fn energy_balance(meshed: &Meshed, b: &[Rgb], h: &[Rgb], row_sums: &[f64]) -> EnergyBalance {
     let (area, rho, e) = (&meshed.area, &meshed.reflectance, &meshed.emission);
     let mut out = EnergyBalance::default();
     for i in 0..area.len() {
+        let kt = diffuse_kt(meshed, i);
         for c in 0..3 {
             out.emitted[c] += area[i] * e[i][c];
-            out.absorbed[c] += area[i] * (1.0 - rho[i][c]) * h[i][c];
+            out.absorbed[c] += area[i] * (1.0 - rho[i][c] - kt[c]) * h[i][c];
+            out.diffusely_transmitted[c] += area[i] * kt[c] * h[i][c];
             out.reflected[c] += area[i] * rho[i][c] * h[i][c];
             out.escaped[c] += area[i] * b[i][c] * (1.0 - row_sums[i]);
         }

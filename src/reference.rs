@@ -40,7 +40,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DVec2, DVec3};
-use meshing::{Mesh, MeshError, MeshOptions, SurfaceFaces};
+use meshing::{Mesh, MeshError, MeshOptions};
 use rayon::prelude::*;
 
 use crate::color::Rgb;
@@ -133,6 +133,11 @@ pub trait RayScene: Sync {
     fn pane_tau(&self, _patch: u32, _dir: DVec3) -> Option<Rgb> {
         None
     }
+    /// The transmittance `kt` that `patch` passes on diffusely to its twin face (a face of a
+    /// diffusing pane), zero otherwise (by default: no diffusing glazing).
+    fn diffuse_kt(&self, _patch: u32) -> Rgb {
+        Rgb::ZERO
+    }
 }
 
 impl RayScene for TraceMesh {
@@ -166,6 +171,13 @@ impl RayScene for TraceMesh {
 
     fn pane_tau(&self, patch: u32, dir: DVec3) -> Option<Rgb> {
         TraceMesh::pane_tau(self, patch, dir)
+    }
+
+    fn diffuse_kt(&self, patch: u32) -> Rgb {
+        match self.pane(patch) {
+            crate::glazing::Pane::Diffusing { kt } => kt,
+            _ => Rgb::ZERO,
+        }
     }
 }
 
@@ -487,30 +499,16 @@ pub fn surface_reference(
                 .collect::<Vec<_>>()
                 .join(", "),
         })?;
-    let faces: Vec<SurfaceFaces> = scene
-        .surfaces
-        .iter()
-        .map(|s| SurfaceFaces {
-            faces: s.faces.clone(),
-        })
-        .collect();
     let options = MeshOptions {
         max_edge,
         crease_angle_deg,
         ..MeshOptions::default()
     };
-    let mesh = meshing::mesh_surfaces(&faces, &options).map_err(|source| ReferenceError::Mesh {
+    let mesh = crate::pipeline::mesh_surfaces_of(scene, &options).map_err(|source| ReferenceError::Mesh {
         scene: scene.name.clone(),
         source,
     })?;
-    let (reflectance, emission): (Vec<Rgb>, Vec<Rgb>) = mesh
-        .patches
-        .iter()
-        .map(|p| {
-            let m = scene.material_of(p.surface.0 as usize);
-            (m.reflectance, m.emission)
-        })
-        .unzip();
+    let (reflectance, emission) = crate::pipeline::patch_materials(scene, &mesh);
     // A mesh without this surface's range has no patches of it (meshing lists every surface).
     let patches: Vec<u32> = mesh
         .surface_patches
@@ -518,7 +516,7 @@ pub fn surface_reference(
         .cloned()
         .unwrap_or_default()
         .collect();
-    let trace = TraceMesh::new(&mesh);
+    let trace = TraceMesh::with_panes(&mesh, crate::glazing::patch_panes(scene, &mesh));
     let estimates = patch_radiosity_reference(
         &mesh,
         &reflectance,
@@ -619,7 +617,10 @@ impl<'a, R: RayScene + ?Sized> Tracer<'a, R> {
 
     fn patch(&self, p: u32, emission: Rgb, samples: usize, seed: u64) -> ReferenceEstimate {
         let rho = self.reflectance[p as usize];
-        if rho == Rgb::ZERO || (self.emitters.is_empty() && self.deltas.is_empty()) {
+        let kt = self.rays.diffuse_kt(p);
+        if (rho == Rgb::ZERO && kt.is_black())
+            || (self.emitters.is_empty() && self.deltas.is_empty())
+        {
             return ReferenceEstimate {
                 radiosity: emission,
                 std_error: Rgb::ZERO,
@@ -644,13 +645,22 @@ impl<'a, R: RayScene + ?Sized> Tracer<'a, R> {
             let u_dir = jittered(stratified.then(|| dir_strata[k] as usize), m, &mut rng);
             let u_light = jittered(stratified.then(|| light_strata[k] as usize), m, &mut rng);
             let x = sampler.point(u_pos);
-            acc.push(self.irradiance(x, patch.normal, u_dir, u_light, &mut rng));
+            let mut b = rho * self.irradiance(x, patch.normal, u_dir, u_light, &mut rng);
+            if !kt.is_black() {
+                // A diffusing pane's face also passes on kt of its twin's irradiance.
+                let (u_dir, u_light) = (
+                    DVec2::new(rng.next_f64(), rng.next_f64()),
+                    DVec2::new(rng.next_f64(), rng.next_f64()),
+                );
+                b += kt * self.irradiance(x, -patch.normal, u_dir, u_light, &mut rng);
+            }
+            acc.push(b);
         }
         let (mean, var) = acc.finish();
         let mut est = ReferenceEstimate::default();
         for c in 0..3 {
-            est.radiosity[c] = emission[c] + rho[c] * mean[c];
-            est.std_error[c] = rho[c] * (var[c] / samples as f64).sqrt();
+            est.radiosity[c] = emission[c] + mean[c];
+            est.std_error[c] = (var[c] / samples as f64).sqrt();
         }
         est
     }
@@ -719,15 +729,29 @@ impl<'a, R: RayScene + ?Sized> Tracer<'a, R> {
                     h[c] += t[c] * w * e[c];
                 }
             }
+            // A diffuse bounce: reflected into the face's hemisphere (rho), or, on a face of a
+            // diffusing pane, passed on into the other one (kt), chosen with probability
+            // `max rho / (max rho + max kt)`; the weight divides by it.
             let rho = self.reflectance[hit.patch as usize];
-            for c in 0..3 {
-                t[c] *= rho[c];
+            let kt = self.rays.diffuse_kt(hit.patch);
+            let mut normal = y_patch.normal;
+            if kt.is_black() {
+                t = t * rho;
+            } else {
+                let max = |c: Rgb| c.iter().copied().fold(0.0, f64::max);
+                let p_r = max(rho) / (max(rho) + max(kt));
+                if rng.next_f64() < p_r {
+                    t = t * rho * (1.0 / p_r);
+                } else {
+                    t = t * kt * (1.0 / (1.0 - p_r));
+                    normal = -normal;
+                }
             }
             if t == Rgb::ZERO {
                 break;
             }
             x = y;
-            n = y_patch.normal;
+            n = normal;
             depth += 1;
             u_dir = DVec2::new(rng.next_f64(), rng.next_f64());
             u_light = DVec2::new(rng.next_f64(), rng.next_f64());

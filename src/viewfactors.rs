@@ -66,7 +66,9 @@ pub fn view_factors(
     let meshed = pipeline::mesh_stage(scene, &options)?;
     let (mesh, n) = (&meshed.mesh, meshed.len());
     let t = std::time::Instant::now();
-    let trace = TraceMesh::new(mesh);
+    // Geometric view factors: glass is opaque here, but a diffusing pane and its back side
+    // are each seen from their own side.
+    let trace = TraceMesh::with_panes(mesh, crate::glazing::one_sided_panes(scene, mesh));
     // Pure geometry: no emitters, so no entry is treated apart.
     let method = form_factor::make_method(params, mesh, &trace, &[])?;
     let transport = pipeline::transport_stage(

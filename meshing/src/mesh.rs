@@ -253,6 +253,68 @@ impl Mesh {
     pub fn total_area(&self) -> f64 {
         self.patches.iter().map(|p| p.area).sum()
     }
+
+    /// This mesh with the patches of each back surface `back` made from those of surface
+    /// `front`, for every `(back, front)` in `pairs`: patch for patch in the front's order,
+    /// corners reversed (so the normal is negated), on new vertices at the same positions (a
+    /// vertex belongs to one surface), same area and centroid. Two-sided surfaces (diffusing
+    /// panes) are meshed this way after imprinting, which would see a coplanar back-to-back
+    /// pair as hiding each other. Each back surface must have no patches of its own; patches
+    /// stay grouped by surface in surface order (later surfaces' patch indices shift).
+    ///
+    /// # Panics
+    /// If a surface index is out of range or a back surface already has patches.
+    pub fn with_back_sides(self, pairs: &[(usize, usize)]) -> Mesh {
+        if pairs.is_empty() {
+            return self;
+        }
+        let Mesh {
+            mut vertices,
+            patches,
+            surface_patches,
+            imprint,
+            ..
+        } = self;
+        let mut front_of = vec![None; surface_patches.len()];
+        for &(back, front) in pairs {
+            assert!(
+                surface_patches[back].is_empty(),
+                "back surface {back} already has patches"
+            );
+            front_of[back] = Some(front);
+        }
+        let mut out = Vec::with_capacity(patches.len());
+        let mut ranges = Vec::with_capacity(surface_patches.len());
+        let mut copy = std::collections::HashMap::new();
+        for (s, range) in surface_patches.iter().enumerate() {
+            let start = out.len() as u32;
+            match front_of[s] {
+                None => out.extend_from_slice(&patches[range.start as usize..range.end as usize]),
+                Some(front) => {
+                    copy.clear();
+                    let r = surface_patches[front].clone();
+                    for p in &patches[r.start as usize..r.end as usize] {
+                        let mut q = *p;
+                        let n = p.corner_count as usize;
+                        for k in 0..n {
+                            let c = p.corners[n - 1 - k];
+                            q.corners[k] = *copy.entry(c).or_insert_with(|| {
+                                vertices.push(vertices[c as usize]);
+                                (vertices.len() - 1) as u32
+                            });
+                        }
+                        q.surface = SurfaceId(s as u32);
+                        q.normal = -p.normal;
+                        out.push(q);
+                    }
+                }
+            }
+            ranges.push(start..out.len() as u32);
+        }
+        let mut mesh = Mesh::new(vertices, out, ranges);
+        mesh.imprint = imprint;
+        mesh
+    }
 }
 
 /// Meshes every surface into patches no longer than `options.max_edge`.

@@ -98,6 +98,21 @@ pub enum PolygonError {
 }
 
 impl Polygon {
+    /// The same polygon seen from behind: vertices in reverse order, normal negated (area,
+    /// centroid, diameter and convexity unchanged).
+    pub fn reversed(&self) -> Polygon {
+        let mut vertices = self.vertices.clone();
+        vertices.reverse();
+        Polygon {
+            vertices,
+            normal: -self.normal,
+            area: self.area,
+            centroid: self.centroid,
+            diameter: self.diameter,
+            convex: self.convex,
+        }
+    }
+
     /// Validates a polygon: at least 3 distinct finite vertices, non-zero area, planar within
     /// [`PLANARITY_TOLERANCE`], and simple. Repeated consecutive vertices (and a closing repeat
     /// of the first) are dropped.

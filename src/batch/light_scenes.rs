@@ -264,29 +264,28 @@ impl Unit<'_> {
             emission,
             area: meshed.area.clone(),
             panes: meshed.panes.clone(),
+            pane_faces: meshed.pane_faces.clone(),
         };
-        let shot = pipeline::first_shot_stage(&scene_g, &meshed_g, self.trace, self.options);
-        let problem = Problem::new(
+        let mut shot = pipeline::first_shot_stage(&scene_g, &meshed_g, self.trace, self.options);
+        let tolerance = self.options.solver_options.tolerance;
+        let (solution, source, coupling) = pipeline::solve_coupled(
             &self.transport.factors,
-            &meshed_g.reflectance,
-            &shot.source,
-            &meshed_g.area,
+            &meshed_g,
+            &shot,
+            tolerance,
+            |problem| match lu {
+                Some(f) => LuSolver::default()
+                    .solve_factored(f, problem)
+                    .map_err(PipelineError::from),
+                None => pipeline::solve_stage(problem, self.solver, tolerance, &NoProgress),
+            },
         )?;
-        let solution = match lu {
-            Some(f) => LuSolver::default()
-                .solve_factored(f, &problem)
-                .map_err(PipelineError::from)?,
-            None => pipeline::solve_stage(
-                &problem,
-                self.solver,
-                self.options.solver_options.tolerance,
-                &NoProgress,
-            )?,
-        };
+        shot.source = source;
         let source_norm =
             Rgb::from_fn(|c| shot.source.iter().map(|s| s[c] * s[c]).sum::<f64>().sqrt());
         let post = pipeline::post_process(&meshed_g, self.method, self.transport, &shot, &solution);
-        let solved = pipeline::assemble(meshed_g, post, shot, solution, self.solver.name());
+        let mut solved = pipeline::assemble(meshed_g, post, shot, solution, self.solver.name());
+        solved.pane_coupling = coupling;
         let solve_seconds = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let calculations = if self.scene.calculations.is_empty() {
@@ -387,6 +386,7 @@ impl LightScenes {
             energy.point_lights += e.point_lights * *w;
             energy.transmitted += e.transmitted * *w;
             energy.direct_transmitted += e.direct_transmitted * *w;
+            energy.diffusely_transmitted += e.diffusely_transmitted * *w;
         }
         // Residual bound: max_c sum_g w_g r_g ||S_g|| / ||sum_g w_g S_g||.
         let total_source = source_norm(&lit, n);
@@ -459,6 +459,7 @@ impl LightScenes {
             solution,
             energy,
             timings: base.timings,
+            pane_coupling: base.pane_coupling,
         };
         let base_calcs = &self.groups[0].calculations;
         let calculations = base_calcs

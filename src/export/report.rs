@@ -153,6 +153,12 @@ pub fn report_json(
         report["energy"]["transmitted"] = json!(e.transmitted);
         report["energy"]["incident"] = json!(e.incident());
     }
+    if !e.diffusely_transmitted.is_black() {
+        report["energy"]["diffusely_transmitted"] = json!(e.diffusely_transmitted);
+    }
+    if let Some(c) = &solved.pane_coupling {
+        report["pane_coupling"] = json!(c);
+    }
     if !scene.calculations.is_empty() && scene.calculations.len() == calculations.len() {
         report["calculations"] = crate::calc::output::calculations_json(
             &scene.calculations,

@@ -169,6 +169,10 @@ pub struct Hemicube<'m> {
     /// `A_i F_ij` of touching near pairs by unordered pair `(min, max)`: the exact kernel is
     /// computed once per pair (in a canonical order, so both rows get the same bits).
     touching: Mutex<HashMap<(u32, u32), f64>>,
+    /// Per patch, one-sided (the faces of a diffusing pane, [`crate::trace::Bvh::set_one_sided`]):
+    /// seen from behind it is not there (its coincident back side is drawn instead); empty
+    /// when no patch is.
+    one_sided: Vec<bool>,
 }
 
 impl<'m> Hemicube<'m> {
@@ -216,7 +220,23 @@ impl<'m> Hemicube<'m> {
             side_weights,
             radius,
             touching: Mutex::new(HashMap::new()),
+            one_sided: Vec::new(),
         })
+    }
+
+    /// The method with patches `one_sided[j]` seen from their front only (the faces of
+    /// diffusing panes; every patch two-sided when empty).
+    ///
+    /// # Panics
+    /// If `one_sided` is neither empty nor one entry per patch.
+    pub fn with_one_sided(mut self, one_sided: Vec<bool>) -> Hemicube<'m> {
+        assert!(one_sided.is_empty() || one_sided.len() == self.mesh.patches.len());
+        self.one_sided = if one_sided.contains(&true) {
+            one_sided
+        } else {
+            Vec::new()
+        };
+        self
     }
 
     /// The options in use.
@@ -274,6 +294,9 @@ impl<'m> Hemicube<'m> {
             let scale2 = pts.iter().map(|p| p.length_squared()).fold(0.0, f64::max);
             if d * d <= 1e-28 * scale2 {
                 continue; // edge-on: no area on the image
+            }
+            if d >= 0.0 && !self.one_sided.is_empty() && self.one_sided[j] {
+                continue; // the back of a pane's face: its coincident back side is drawn
             }
             let id = if d < 0.0 { j as u32 } else { ABSORBED };
             for face in FACES {

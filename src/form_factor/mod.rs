@@ -286,13 +286,20 @@ pub fn make_method<'a>(
         return Err(hemicube::HemicubeError::SeesThroughGlass { patch });
     }
     Ok(match params.kind {
-        FormFactorKind::Hemicube => Box::new(hemicube::Hemicube::new(
-            mesh,
-            hemicube::HemicubeOptions {
-                resolution: params.hemicube_res,
-                ..Default::default()
-            },
-        )?),
+        FormFactorKind::Hemicube => Box::new(
+            hemicube::Hemicube::new(
+                mesh,
+                hemicube::HemicubeOptions {
+                    resolution: params.hemicube_res,
+                    ..Default::default()
+                },
+            )?
+            .with_one_sided(
+                (0..mesh.patches.len() as u32)
+                    .map(|i| matches!(trace.pane(i), crate::glazing::Pane::Diffusing { .. }))
+                    .collect(),
+            ),
+        ),
         FormFactorKind::MonteCarlo => {
             let mc = monte_carlo::MonteCarlo::new(
                 mesh,

@@ -287,7 +287,7 @@ impl Renderer<'_> {
             }
             out.shadow_rays += feelers.cast();
         }
-        let transmissive = !sh.optics.transmission.is_black();
+        let transmissive = !sh.optics.specular_transmission().is_black();
         if !sh.optics.is_specular() || (!sh.front && !transmissive) || depth >= self.max_depth {
             return out;
         }
@@ -303,7 +303,7 @@ impl Renderer<'_> {
             sh.optics.ior
         };
         let reflected = reflect(ray.dir, n);
-        let (kr, kt) = (sh.optics.mirror, sh.optics.transmission);
+        let (kr, kt) = (sh.optics.mirror, sh.optics.specular_transmission());
         // (coefficients, direction, travels inside the sphere afterwards)
         let mut branches: Vec<(Rgb, DVec3, bool)> = Vec::with_capacity(2);
         match refract(ray.dir, n, eta) {

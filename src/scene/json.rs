@@ -635,6 +635,7 @@ pub(crate) fn parse_json_scene(
         source: None,
         warnings,
     };
+    scene.add_back_sides();
     let optics = super::optics_warnings(path, &scene);
     scene.warnings.extend(optics);
     Ok(scene)

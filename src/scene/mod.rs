@@ -114,6 +114,12 @@ pub struct Material {
 }
 
 impl Material {
+    /// Whether this is diffusing glazing in transport (`glazing` diffusing, `transmission` >
+    /// 0): a two-sided Lambertian transmitter ([`crate::glazing`]).
+    pub fn is_diffusing_pane(&self) -> bool {
+        self.optics.glazing == GlazingKind::Diffusing && !self.optics.transmission.is_black()
+    }
+
     /// A purely diffuse material.
     pub fn diffuse(name: impl Into<String>, reflectance: Rgb, emission: Rgb) -> Material {
         Material {
@@ -173,7 +179,18 @@ impl Default for Optics {
 impl Optics {
     /// Whether a ray hitting this material spawns a reflected or transmitted ray.
     pub fn is_specular(&self) -> bool {
-        !(self.mirror.is_black() && self.transmission.is_black())
+        !(self.mirror.is_black() && self.specular_transmission().is_black())
+    }
+
+    /// The transmittance the renderer's second pass refracts through: `transmission`, except
+    /// for diffusing glazing, which scatters what it passes on diffusely (the radiosity of the
+    /// pane's far side carries it, [`crate::glazing`]) and is black here.
+    pub fn specular_transmission(&self) -> Rgb {
+        if self.glazing == GlazingKind::Diffusing {
+            Rgb::BLACK
+        } else {
+            self.transmission
+        }
     }
 
     /// Whether point lights make highlights on it.
@@ -404,6 +421,10 @@ pub struct Surface {
     /// The analytic sphere these faces tessellate (scene key `sphere`): the renderer's rays
     /// meet the sphere itself, the radiosity pass its tessellation.
     pub sphere: Option<crate::trace::Sphere>,
+    /// Set on the back side of a diffusing pane ([`Scene::add_back_sides`]): the index of the
+    /// front surface it mirrors. Its patches are the front's patches reversed (made after
+    /// imprinting, which never sees this surface), with the front's material and no emission.
+    pub back_of: Option<usize>,
 }
 
 impl Surface {
@@ -415,6 +436,7 @@ impl Surface {
             faces,
             normals: Vec::new(),
             sphere: None,
+            back_of: None,
         }
     }
 }
@@ -565,8 +587,10 @@ pub struct Scene {
 impl Scene {
     /// A scene of `materials` and `surfaces` and nothing else (no camera, lights, spheres or
     /// calculations; metres; no source file, no warnings).
+    ///
+    /// Diffusing panes get their back sides ([`Scene::add_back_sides`]).
     pub fn new(name: impl Into<String>, materials: Vec<Material>, surfaces: Vec<Surface>) -> Scene {
-        Scene {
+        let mut scene = Scene {
             name: name.into(),
             materials,
             surfaces,
@@ -584,12 +608,51 @@ impl Scene {
             groups: SourceGroups::default(),
             source: None,
             warnings: Vec::new(),
-        }
+        };
+        scene.add_back_sides();
+        scene
     }
 
     /// The material of surface `s`.
     pub fn material_of(&self, s: usize) -> &Material {
         &self.materials[self.surfaces[s].material]
+    }
+
+    /// Appends the back side of every surface whose material is diffusing glazing in
+    /// transport ([`crate::glazing::GlazingKind::Diffusing`] with `transmission` > 0) and has
+    /// none yet: a surface named `"NAME (back)"` (or `"NAME (back 2)"`, ... when taken) with
+    /// [`Surface::back_of`] set, the front's material and faces reversed. A diffusing pane is
+    /// a sheet with two faces, each reflecting `reflectance` and passing `transmission` of its
+    /// irradiance on to the other ([`crate::glazing`]); every other surface has one face and a
+    /// black back. The loaders call it, and so does [`Scene::new`]; call it again after
+    /// changing materials. Back sides always follow the surfaces they mirror.
+    pub fn add_back_sides(&mut self) {
+        let fronts: Vec<usize> = (0..self.surfaces.len())
+            .filter(|&s| {
+                let surface = &self.surfaces[s];
+                surface.back_of.is_none()
+                    && self.material_of(s).is_diffusing_pane()
+                    && !self.surfaces.iter().any(|b| b.back_of == Some(s))
+            })
+            .collect();
+        for s in fronts {
+            let front = &self.surfaces[s];
+            let mut name = format!("{} (back)", front.name);
+            let mut k = 2;
+            while self.surfaces.iter().any(|o| o.name == name) {
+                name = format!("{} (back {k})", front.name);
+                k += 1;
+            }
+            let faces = front.faces.iter().map(Polygon::reversed).collect();
+            let mut back = Surface::new(name, front.material, faces);
+            back.back_of = Some(s);
+            self.surfaces.push(back);
+        }
+    }
+
+    /// The back side of surface `s` ([`Scene::add_back_sides`]), if it has one.
+    pub fn back_side(&self, s: usize) -> Option<usize> {
+        self.surfaces.iter().position(|b| b.back_of == Some(s))
     }
 }
 
@@ -665,7 +728,7 @@ fn optics_warnings(path: &Path, scene: &Scene) -> Vec<String> {
     let mut out = Vec::new();
     for (m, material) in scene.materials.iter().enumerate() {
         let o = &material.optics;
-        if o.transmission.is_black() || o.ior == 1.0 {
+        if o.specular_transmission().is_black() || o.ior == 1.0 {
             continue;
         }
         let surfaces: Vec<&Surface> = scene

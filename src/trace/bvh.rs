@@ -164,6 +164,9 @@ pub struct Bvh {
     order: Vec<u32>,
     bounds: Aabb,
     depth: usize,
+    /// Per triangle in leaf order, whether it is one-sided (hit only from its front); empty
+    /// when none is ([`Bvh::set_one_sided`]).
+    one_sided: Vec<bool>,
 }
 
 /// Per-ray constants of the traversal.
@@ -365,7 +368,35 @@ impl Bvh {
             order,
             bounds,
             depth,
+            one_sided: Vec::new(),
         }
+    }
+
+    /// Makes the triangles `prims` (ids in the order given to [`Bvh::build`]) one-sided: a
+    /// ray meets them only from their front (`Hit::front`), passing through from behind. The
+    /// two faces of a diffusing pane are coincident one-sided triangles facing opposite ways,
+    /// so every ray meets exactly the face on its side. Replaces any earlier set; empty makes
+    /// every triangle two-sided again.
+    pub fn set_one_sided(&mut self, prims: &[u32]) {
+        self.one_sided.clear();
+        if prims.is_empty() {
+            return;
+        }
+        self.one_sided = vec![false; self.triangles.len()];
+        for &p in prims {
+            self.one_sided[self.order[p as usize] as usize] = true;
+        }
+    }
+
+    /// Whether triangle `prim` (build order) is one-sided ([`Bvh::set_one_sided`]).
+    pub fn is_one_sided(&self, prim: u32) -> bool {
+        !self.one_sided.is_empty() && self.one_sided[self.order[prim as usize] as usize]
+    }
+
+    /// Whether a hit on the triangle at leaf position `k` from the side `front` counts.
+    #[inline(always)]
+    fn counts(&self, k: usize, front: bool) -> bool {
+        front || self.one_sided.is_empty() || !self.one_sided[k]
     }
 
     /// The number of triangles.
@@ -502,6 +533,9 @@ impl Bvh {
                         continue;
                     }
                     if let Some(h) = r.sheared.intersect::<KZ>(&self.triangles[k], t_min, t_max) {
+                        if !self.counts(k, h.front) {
+                            continue;
+                        }
                         t_max = h.t;
                         t_max_f = f32_above(t_max);
                         best = Some(Hit {
@@ -567,7 +601,7 @@ impl Bvh {
                     if accept(self.prims[k])
                         && r.sheared
                             .intersect::<KZ>(&self.triangles[k], t_min, t_max)
-                            .is_some()
+                            .is_some_and(|h| self.counts(k, h.front))
                     {
                         return true;
                     }

@@ -43,6 +43,8 @@ pub struct CellGrid {
 #[derive(Clone, Debug)]
 pub struct Grid {
     triangles: Vec<[DVec3; 3]>,
+    /// Per primitive, one-sided ([`Bvh::set_one_sided`]); empty when none is.
+    one_sided: Vec<bool>,
     cells: CellGrid,
 }
 
@@ -55,10 +57,22 @@ impl Grid {
             .iter()
             .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
             .collect();
+        let one_sided: Vec<bool> = (0..n as u32).map(|p| bvh.is_one_sided(p)).collect();
         Grid {
             triangles,
+            one_sided: if one_sided.contains(&true) {
+                one_sided
+            } else {
+                Vec::new()
+            },
             cells: CellGrid::build(&boxes),
         }
+    }
+
+    /// Whether a hit on primitive `p` from the side `front` counts (one-sided triangles are
+    /// met from their front only).
+    fn counts(&self, p: u32, front: bool) -> bool {
+        front || self.one_sided.is_empty() || !self.one_sided[p as usize]
     }
 
     /// Cells per axis.
@@ -89,7 +103,10 @@ impl Grid {
                         continue;
                     }
                     let tri = &self.triangles[p as usize];
-                    if let Some(h) = prepared.intersect(tri, t_min, limit) {
+                    if let Some(h) = prepared
+                        .intersect(tri, t_min, limit)
+                        .filter(|h| self.counts(p, h.front))
+                    {
                         limit = h.t;
                         best = Some(Hit {
                             t: h.t,
@@ -121,7 +138,7 @@ impl Grid {
                 accept(p)
                     && prepared
                         .intersect(&self.triangles[p as usize], t_min, t_max)
-                        .is_some()
+                        .is_some_and(|h| self.counts(p, h.front))
             });
             found
         });

@@ -108,13 +108,23 @@ impl TraceMesh {
     }
 
     /// [`TraceMesh::new`] with each patch's pane (`panes[i]` for patch i, e.g. from
-    /// [`crate::glazing::patch_panes`]); all opaque is [`TraceMesh::new`] exactly.
+    /// [`crate::glazing::patch_panes`]); all opaque is [`TraceMesh::new`] exactly. The
+    /// triangles of diffusing panes are one-sided ([`Bvh::set_one_sided`]): a pane and its
+    /// back side ([`crate::scene::Scene::add_back_sides`]) are coincident, and a ray meets the
+    /// face on its side.
     ///
     /// # Panics
     /// If `panes.len()` is not the number of patches.
     pub fn with_panes(mesh: &Mesh, panes: Vec<Pane>) -> TraceMesh {
         assert_eq!(panes.len(), mesh.patches.len(), "one pane per patch");
         let mut out = TraceMesh::new(mesh);
+        // The two faces of a diffusing pane: coincident, facing opposite ways, each met from
+        // its front only.
+        let one_sided: Vec<u32> = (0..panes.len() as u32)
+            .filter(|&i| matches!(panes[i as usize], Pane::Diffusing { .. }))
+            .flat_map(|i| out.patch_prims(i))
+            .collect();
+        out.bvh.set_one_sided(&one_sided);
         if panes.iter().any(|p| *p != Pane::Opaque) {
             out.glazing = Some(Glazing {
                 clear: panes.iter().any(Pane::is_clear),

@@ -1480,6 +1480,17 @@ fn print_summary(
             " (NOT converged: see stderr)"
         }
     );
+    if let Some(c) = &solved.pane_coupling {
+        println!(
+            "diffusing glazing: both faces of the panes coupled by {} solves, last change {:.2e} of max B{}, estimated error {:.2e}{}",
+            c.iterations,
+            c.last_change,
+            c.ratio
+                .map_or_else(String::new, |q| format!(" (contraction {q:.3})")),
+            c.estimated_error,
+            if c.converged { "" } else { " (NOT converged: at the cap)" }
+        );
+    }
     // Photometric scenes print lumens (areas converted to m^2); radiometric ones keep scene
     // units^2 x W/m^2, which is W for metres.
     let (pw, area) = match scene.units {
@@ -1526,8 +1537,16 @@ fn print_summary(
     println!("power absorbed {} {pw}", fmt3(e.absorbed));
     println!("power escaped  {} {pw}", fmt3(e.escaped));
     if !e.transmitted.is_black() {
+        let by = match (
+            e.diffusely_transmitted.is_black(),
+            e.transmitted == e.diffusely_transmitted,
+        ) {
+            (true, _) => "by clear panes from light meeting their fronts",
+            (false, true) => "by diffusing panes, face to face",
+            (false, false) => "by clear panes from light meeting their fronts and diffusing panes face to face",
+        };
         println!(
-            "power transmitted {} {pw} by clear panes from light meeting their fronts (incident {} = reflected + transmitted + absorbed)",
+            "power transmitted {} {pw} {by} (incident {} = reflected + transmitted + absorbed)",
             fmt3(e.transmitted),
             fmt3(e.incident())
         );
