@@ -214,7 +214,10 @@ pub fn diffusing_faces(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec
             continue;
         };
         let kt = scene.material_of(f).optics.transmission;
-        let (fronts, backs) = (mesh.surface_patches[f].clone(), mesh.surface_patches[b].clone());
+        let (fronts, backs) = (
+            mesh.surface_patches[f].clone(),
+            mesh.surface_patches[b].clone(),
+        );
         debug_assert_eq!(fronts.len(), backs.len());
         out.extend(
             fronts

@@ -20,8 +20,8 @@ use std::time::Instant;
 
 use meshing::{Mesh, MeshOptions, SurfaceFaces};
 use solvers::{
-    CsrOperator, DenseMatrix, FormFactorOperator, FormFactorRows, Observer, Problem, Reconciliation, Solution, Solver,
-    SolverKind, SolverOptions, Storage,
+    CsrOperator, DenseMatrix, FormFactorOperator, FormFactorRows, Observer, Problem,
+    Reconciliation, Solution, Solver, SolverKind, SolverOptions, Storage,
 };
 
 use crate::color::Rgb;
@@ -1029,7 +1029,11 @@ pub fn solve_coupled(
                  {residual:.2e}",
                 record.last_change,
                 record.estimated_error,
-                if done { "" } else { ", NOT converged: at the cap" },
+                if done {
+                    ""
+                } else {
+                    ", NOT converged: at the cap"
+                },
             ));
             solution.iterations = iterations;
             solution.history = history;

@@ -504,9 +504,11 @@ pub fn surface_reference(
         crease_angle_deg,
         ..MeshOptions::default()
     };
-    let mesh = crate::pipeline::mesh_surfaces_of(scene, &options).map_err(|source| ReferenceError::Mesh {
-        scene: scene.name.clone(),
-        source,
+    let mesh = crate::pipeline::mesh_surfaces_of(scene, &options).map_err(|source| {
+        ReferenceError::Mesh {
+            scene: scene.name.clone(),
+            source,
+        }
     })?;
     let (reflectance, emission) = crate::pipeline::patch_materials(scene, &mesh);
     // A mesh without this surface's range has no patches of it (meshing lists every surface).

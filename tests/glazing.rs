@@ -2,12 +2,16 @@
 //! `tau(theta)` of the sun through to points and patches, the panes' transmitted power closes
 //! the energy balance, transport factors through glass keep reciprocity and are the kernel
 //! times `tau`, a glazed room agrees with the path tracer, scenes without glazing keep their
-//! bits, and bad glazing input is refused naming the material and the key.
+//! bits, and bad glazing input is refused naming the material and the key. Diffusing panes: a
+//! black box under a frosted roof gets exactly `kt pi L` from the roof's back face, energy
+//! closes and every solver agrees with two-way coupling, a room behind a diffusing window
+//! agrees with the path tracer, and back sides are named, one-sided and emit nothing.
 
 use std::path::Path;
 
 use glam::DVec3;
 use radiosity::calc::CalcOptions;
+use radiosity::form_factor::closed_form::{element_to_parallel_rectangle, Rect};
 use radiosity::form_factor::{self, FormFactorKind, FormFactorParams};
 use radiosity::glazing::{self, GlazingKind, Pane};
 use radiosity::light;
@@ -524,15 +528,23 @@ fn bad_glazing_is_refused_naming_the_material_and_the_key() {
         e.to_string().contains("cannot see through clear glazing"),
         "{e}"
     );
-    let s = room(r#"{"reflectance": 0.1, "transmission": 0.8, "glazing": "diffusing"}"#)
-        .expect("diffusing parses");
+    // A diffusing pane's material changed after loading, without its back side: refused
+    // naming the surface (the loaders and Scene::new add back sides).
+    let mut s = room(r#"{"reflectance": 0.1, "transmission": 0.8}"#).expect("room");
+    s.materials[1].optics.glazing = GlazingKind::Diffusing;
     let e = pipeline::solve_scene(&s, &SolveOptions::default(), &NoProgress)
         .err()
         .expect("refused");
     assert!(
-        e.to_string().contains("'glass'") && e.to_string().contains("diffusing"),
+        e.to_string().contains("'window'") && e.to_string().contains("back side"),
         "{e}"
     );
+    s.add_back_sides();
+    assert_eq!(
+        s.surfaces.last().map(|b| b.name.as_str()),
+        Some("window (back)")
+    );
+    common::solve(&s, &SolveOptions::default());
 }
 
 #[test]
@@ -546,4 +558,310 @@ fn the_sample_window_room_solves_with_light_through_its_window() {
     let d = DVec3::new(0.25, 0.75, -0.6).normalize();
     let spot = 80_000.0 * 0.85 * glazing::cie171_polynomial(d.y) / 0.87881 * -d.z;
     assert!(best > spot && best < 1.1 * spot, "{best} vs {spot}");
+}
+
+/// A closed black 2 x 2 x 2 box (walls facing in) whose roof is the pane `roof` (material
+/// `opal`), front up, under a uniform sky of luminance 1000 cd/m^2, with calculation points
+/// on the floor at (1, 1) and (0.5, 0.5).
+fn frosted_box(opal: &str, max_edge: f64) -> Scene {
+    let text = format!(
+        r#"{{"version": 1, "name": "frosted box", "units": "photometric", "length_unit": "m",
+            "meshing": {{"max_edge": {max_edge}}},
+            "materials": {{"black": {{"reflectance": 0.0}}, "opal": {opal}}},
+            "surfaces": [
+              {{"name": "floor", "material": "black", "polygon": [[0,0,0],[2,0,0],[2,2,0],[0,2,0]]}},
+              {{"name": "s", "material": "black", "polygon": [[0,0,0],[0,0,2],[2,0,2],[2,0,0]]}},
+              {{"name": "n", "material": "black", "polygon": [[0,2,0],[2,2,0],[2,2,2],[0,2,2]]}},
+              {{"name": "w", "material": "black", "polygon": [[0,0,0],[0,2,0],[0,2,2],[0,0,2]]}},
+              {{"name": "e", "material": "black", "polygon": [[2,0,0],[2,0,2],[2,2,2],[2,2,0]]}},
+              {{"name": "roof", "material": "opal", "polygon": [[0,0,2],[2,0,2],[2,2,2],[0,2,2]]}}],
+            "sky": {{"type": "uniform", "zenith_luminance": 1000}},
+            "calculations": [{{"name": "floor points", "points": [
+              {{"position": [1, 1, 0], "normal": [0, 0, 1]}},
+              {{"position": [0.5, 0.5, 0], "normal": [0, 0, 1]}}]}}]}}"#
+    );
+    parse(&text).expect("the frosted box")
+}
+
+#[test]
+fn a_frosted_roof_passes_exactly_kt_pi_l_into_a_black_box() {
+    // The roof's top sees the sky alone: H = pi L. Its back face sees black walls (H_back = 0),
+    // so B_back = kt pi L and B_top = rho pi L; a floor point receives B_back F(point -> roof),
+    // F by Howell B-3 (four corner rectangles). Direct sky light stops at the pane.
+    let (kt, rho, l) = (0.5, 0.2, 1000.0);
+    let s = frosted_box(
+        &format!(r#"{{"reflectance": {rho}, "transmission": {kt}, "glazing": "diffusing"}}"#),
+        0.25,
+    );
+    assert_eq!(s.surfaces.len(), 7);
+    assert_eq!(s.surfaces[6].name, "roof (back)");
+    assert_eq!(s.surfaces[6].back_of, Some(5));
+    let pi = std::f64::consts::PI;
+    let f = |x: f64, y: f64| {
+        element_to_parallel_rectangle(
+            Rect {
+                x0: -x,
+                x1: 2.0 - x,
+                y0: -y,
+                y1: 2.0 - y,
+            },
+            2.0,
+        )
+    };
+    let want = [kt * pi * l * f(1.0, 1.0), kt * pi * l * f(0.5, 0.5)];
+    for kind in [
+        FormFactorKind::MonteCarlo,
+        FormFactorKind::Analytic,
+        FormFactorKind::Hemicube,
+    ] {
+        let options = SolveOptions {
+            form_factor: FormFactorParams {
+                kind,
+                ..FormFactorParams::default()
+            },
+            ..SolveOptions::default()
+        };
+        let solved = common::solve(&s, &options);
+        let coupling = solved.pane_coupling.expect("coupled");
+        assert!(coupling.converged, "{kind:?}: {coupling:?}");
+        // Each face of the roof: B = rho H + kt H_twin, to rounding.
+        let (front, back) = (
+            solved.mesh.surface_patches[5].clone(),
+            solved.mesh.surface_patches[6].clone(),
+        );
+        assert_eq!(front.len(), back.len());
+        let mut h_top = 0.0;
+        for (i, j) in front.clone().zip(back) {
+            let (i, j) = (i as usize, j as usize);
+            let b_back = kt * solved.irradiance[i][0] + rho * solved.irradiance[j][0];
+            assert!(
+                (solved.radiosity[j][0] - b_back).abs() <= 1e-9 * b_back,
+                "{kind:?}"
+            );
+            assert!(
+                solved.irradiance[j][0].abs() < 1e-9,
+                "{kind:?}: black walls"
+            );
+            assert_eq!(solved.emission[j][0], 0.0);
+            h_top += solved.irradiance[i][0] / front.len() as f64;
+        }
+        // The sky's first shot on the top, 256 stratified rays per patch.
+        assert!((h_top / (pi * l) - 1.0).abs() < 2e-3, "{kind:?}: {h_top}");
+        let values = &calc(&s, &solved)[0].values;
+        for (v, want) in values.iter().zip(want) {
+            let got = v.irradiance[0];
+            assert!(
+                (got - want).abs() <= 0.01 * want
+                    && (got - want).abs() <= 4.0 * v.std_error[0] + 2e-3 * want,
+                "{kind:?}: {got} ± {} vs {want}",
+                v.std_error[0]
+            );
+        }
+    }
+}
+
+#[test]
+fn diffusing_panes_conserve_energy_and_every_solver_agrees() {
+    // A diffusing window between a reflective room (sun and a light outside) and a ground:
+    // both faces see reflecting surfaces, so light crosses the pane back and forth and the
+    // coupling contracts (ratio > 0). Analytic factors are reciprocal: the balance closes to
+    // rounding; every solver reaches the same B.
+    let text = window_room(
+        r#"{"reflectance": 0.6}"#,
+        r#"{"reflectance": 0.15, "transmission": 0.7, "glazing": "diffusing"}"#,
+        false,
+        &format!(
+            r#"{}, "lights": [{{"position": [2.0, -1.0, 2.5], "intensity": 40}}]"#,
+            sun_key(1000.0)
+        ),
+    );
+    let s = parse(&text).expect("the room");
+    let solve = |solver: SolverKind| {
+        let options = SolveOptions {
+            solver,
+            form_factor: FormFactorParams {
+                kind: FormFactorKind::Analytic,
+                ..FormFactorParams::default()
+            },
+            ..SolveOptions::default()
+        };
+        common::solve(&s, &options)
+    };
+    let lu = solve(SolverKind::Lu);
+    let e = &lu.energy;
+    let c = lu.pane_coupling.expect("coupled");
+    // The balance closes to the coupling's stated error (the last solve's source carried the
+    // previous iterate's transmitted light). Measured: 2.4e-8 against a stated 1.1e-7 after
+    // 4 solves (contraction 0.005).
+    assert!(
+        e.relative_imbalance() <= c.estimated_error,
+        "{:e} vs {c:?}: {e:?}",
+        e.relative_imbalance()
+    );
+    assert!(e.diffusely_transmitted[0] > 0.02 * e.input()[0], "{e:?}");
+    let incident: f64 = (0..lu.mesh.patches.len())
+        .map(|i| lu.mesh.patches[i].area * lu.irradiance[i][0])
+        .sum();
+    let sum = e.absorbed[0] + e.reflected[0] + e.transmitted[0];
+    assert!(
+        (sum - incident).abs() <= 1e-9 * incident,
+        "{sum} vs {incident}"
+    );
+    assert!(c.converged && c.iterations >= 3, "{c:?}");
+    assert!(c.ratio.is_some_and(|q| q > 0.0 && q < 0.7), "{c:?}");
+    assert!(lu.solution.residual < 1e-6, "{}", lu.solution.residual);
+    let max_b = lu.radiosity.iter().map(|b| b[0]).fold(0.0, f64::max);
+    for kind in [
+        SolverKind::GaussSeidel,
+        SolverKind::Jacobi,
+        SolverKind::Shooting,
+        SolverKind::Krylov,
+    ] {
+        let other = solve(kind);
+        let d = other
+            .radiosity
+            .iter()
+            .zip(&lu.radiosity)
+            .map(|(a, b)| (a[0] - b[0]).abs())
+            .fold(0.0, f64::max);
+        assert!(d <= 2e-5 * max_b, "{kind:?}: {d} of {max_b}");
+        assert!(other.solution.converged, "{kind:?}");
+    }
+}
+
+#[test]
+fn a_room_behind_a_diffusing_window_agrees_with_the_path_tracer() {
+    // The clear-window room of the test above with a diffusing pane: the light outside and
+    // the ground reach the room only through the pane's back face; the path tracer passes on
+    // kt at each pane face it meets (a diffuse transmission event), independent of the
+    // coupled solve.
+    let points: Vec<(DVec3, DVec3)> = vec![
+        (DVec3::new(2.0, 1.5, 0.0), DVec3::Z),
+        (DVec3::new(1.0, 3.0, 0.0), DVec3::Z),
+        (DVec3::new(2.0, 3.999, 1.5), -DVec3::Y),
+        (DVec3::new(2.0, 2.0, 2.999), -DVec3::Z),
+        (DVec3::new(0.001, 1.0, 1.0), DVec3::X),
+        (DVec3::new(2.0, 0.5, 1.5), -DVec3::Y),
+        (DVec3::new(2.0, -0.5, 0.0), DVec3::Z),
+    ];
+    let listed: Vec<String> = points
+        .iter()
+        .map(|(p, n)| {
+            format!(
+                r#"{{"position": {:?}, "normal": {:?}}}"#,
+                p.to_array(),
+                n.to_array()
+            )
+        })
+        .collect();
+    let text = window_room(
+        r#"{"reflectance": 0.5}"#,
+        r#"{"reflectance": 0.1, "transmission": 0.8, "glazing": "diffusing"}"#,
+        false,
+        &format!(
+            r#", "lights": [{{"position": [2.0, -1.0, 2.5], "intensity": 40}}],
+                "calculations": [{{"name": "pts", "points": [{}]}}]"#,
+            listed.join(",")
+        ),
+    );
+    let s = parse(&text).expect("the room");
+    let options = SolveOptions {
+        max_edge: Some(0.25),
+        ..SolveOptions::default()
+    };
+    let solved = common::solve(&s, &options);
+    let values = &calc(&s, &solved)[0].values;
+    let sources = light::sources(&s, &solved.mesh, &solved.emission);
+    let trace = TraceMesh::with_panes(&solved.mesh, glazing::patch_panes(&s, &solved.mesh));
+    let reference = radiosity::reference::point_irradiance_reference_lit(
+        &solved.mesh,
+        &solved.reflectance,
+        &solved.emission,
+        &sources,
+        &trace,
+        &points,
+        65_536,
+        5,
+        &|_| {},
+    )
+    .expect("the reference");
+    for (k, ((h, se), v)) in reference.iter().zip(values).enumerate() {
+        let (want, got) = (h[0], v.irradiance[0]);
+        assert!(
+            want > 0.0 && se[0] < 0.02 * want,
+            "point {k}: {want} ± {se:?}"
+        );
+        let sigma = se[0].hypot(v.std_error[0]);
+        assert!(
+            (got - want).abs() <= 4.0 * sigma + 0.02 * want,
+            "point {k}: {got} vs reference {want} ± {} (calc ± {})",
+            se[0],
+            v.std_error[0]
+        );
+    }
+}
+
+#[test]
+fn back_sides_are_named_apart_emit_nothing_and_are_met_from_their_side() {
+    // An emitting diffusing panel (a luminous ceiling) beside a surface already named like
+    // its back side: the back gets the next free name and no emission; rays meet the face on
+    // their side; the renderer does not refract through diffusing glass.
+    let text = r#"{"version": 1,
+        "materials": {"panel": {"reflectance": 0.2, "transmission": 0.5, "emission": [10, 10, 10],
+                                "glazing": "diffusing"},
+                      "white": {"reflectance": 0.5}},
+        "surfaces": [
+          {"name": "panel", "material": "panel", "polygon": [[0,0,1],[0,1,1],[1,1,1],[1,0,1]]},
+          {"name": "panel (back)", "material": "white", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]}],
+        "meshing": {"max_edge": 0.5}}"#;
+    let s = parse(text).expect("the panel");
+    assert_eq!(s.surfaces.len(), 3);
+    assert_eq!(s.surfaces[2].name, "panel (back 2)");
+    assert_eq!(s.surfaces[2].back_of, Some(0));
+    assert!(!s.materials[0].optics.is_specular());
+    let solved = common::solve(&s, &SolveOptions::default());
+    let (front, back) = (
+        solved.mesh.surface_patches[0].clone(),
+        solved.mesh.surface_patches[2].clone(),
+    );
+    assert_eq!(front.len(), 4);
+    assert_eq!(back.len(), 4);
+    for (i, j) in front.zip(back) {
+        let (p, q) = (
+            &solved.mesh.patches[i as usize],
+            &solved.mesh.patches[j as usize],
+        );
+        assert!((p.normal + q.normal).length() < 1e-12);
+        assert!((p.centroid - q.centroid).length() < 1e-12 && p.area == q.area);
+        assert_eq!(solved.emission[i as usize][0], 10.0);
+        assert_eq!(solved.emission[j as usize][0], 0.0);
+        // The panel faces down to the floor; its back side sees nothing above: H_back = 0, so
+        // B_back = kt H_front.
+        assert!(solved.irradiance[j as usize][0].abs() < 1e-12);
+        let b_back = 0.5 * solved.irradiance[i as usize][0];
+        assert!((solved.radiosity[j as usize][0] - b_back).abs() <= 1e-9 * b_back);
+    }
+    let trace = TraceMesh::with_panes(&solved.mesh, glazing::patch_panes(&s, &solved.mesh));
+    let ray = |z: f64, dz: f64| {
+        let hit = trace
+            .closest_hit(
+                &radiosity::trace::Ray::new(DVec3::new(0.3, 0.3, z), DVec3::new(0.0, 0.0, dz)),
+                0.0,
+                10.0,
+            )
+            .expect("a hit");
+        (
+            solved.mesh.patches[trace.patch_of(hit.prim) as usize]
+                .surface
+                .0,
+            hit.front,
+        )
+    };
+    assert_eq!(
+        ray(2.0, -1.0),
+        (2, true),
+        "from above: the panel's back side"
+    );
+    assert_eq!(ray(0.5, 1.0), (0, true), "from below: its front");
+    assert_eq!(ray(-1.0, 1.0), (1, false), "the floor's back first");
 }

@@ -374,6 +374,9 @@ pub struct Renderer<'a> {
     sphere_index: sphere::SphereIndex,
     max_depth: u32,
     min_weight: f64,
+    /// Per patch, the diffuse exitance a face of a diffusing pane passes on from its twin,
+    /// `kt H_twin` (W/m^2, from the solution); empty without diffusing glazing.
+    pane_transmitted: Vec<Rgb>,
 }
 
 impl<'a> Renderer<'a> {
@@ -446,6 +449,7 @@ impl<'a> Renderer<'a> {
             render_only_spheres: 0,
             max_depth: whitted::MAX_DEPTH,
             min_weight: whitted::MIN_WEIGHT,
+            pane_transmitted: pane_transmitted(scene, solved),
         })
     }
 
@@ -651,4 +655,19 @@ pub fn render(
 ) -> Result<Rendered, RenderError> {
     let camera = camera_for(scene, solved, width, height);
     Renderer::new(scene, solved, *options)?.render(&camera, progress)
+}
+
+/// Per patch, `kt H_twin` of the faces of diffusing panes (the light a face passes on from
+/// its twin, which a gather at the face cannot see from its side); empty without them.
+fn pane_transmitted(scene: &Scene, solved: &Solved) -> Vec<Rgb> {
+    let faces = crate::glazing::diffusing_faces(scene, &solved.mesh);
+    if faces.is_empty() {
+        return Vec::new();
+    }
+    let mut out = vec![Rgb::ZERO; solved.mesh.patches.len()];
+    for f in faces {
+        out[f.front as usize] = f.kt * solved.irradiance[f.back as usize];
+        out[f.back as usize] = f.kt * solved.irradiance[f.front as usize];
+    }
+    out
 }

@@ -355,7 +355,7 @@ impl Renderer<'_> {
             RenderMode::Gather | RenderMode::Phong => {
                 let normal = (sh.sphere.is_some() || self.options.mode == RenderMode::Phong)
                     .then_some(sh.normal);
-                gather::gather(
+                let mut out = gather::gather(
                     self.solved,
                     &self.trace,
                     &self.sources,
@@ -364,7 +364,13 @@ impl Renderer<'_> {
                     sp,
                     normal,
                     rng,
-                )
+                );
+                // A face of a diffusing pane also shows what it passes on from its twin (the
+                // solution's, piecewise constant: the gather sees only its own side).
+                if let Some(t) = self.pane_transmitted.get(sp.patch as usize) {
+                    out.radiance += *t * (1.0 / std::f64::consts::PI);
+                }
+                out
             }
         }
     }

@@ -38,7 +38,7 @@
 //! | `materials.<m>.mirror` | mirror reflectance k_r, a number or `[r, g, b]`, in [0, 1] (second pass only) | 0 |
 //! | `materials.<m>.transmission` | transmittance k_t at normal incidence, a number or `[r, g, b]`, in [0, 1]: glass in renders (second pass) and, unless `glazing` is `"opaque"`, in transport (radiosity pass, first shot, gather; [`crate::glazing`]); grey for clear kinds | 0 |
 //! | `materials.<m>.ior` | index of refraction behind the front side (renders), and of the clear pane's slab (Fresnel transmittance), finite and >= 1 | 1.5 |
-//! | `materials.<m>.glazing` | how `transmission` passes light in transport: `"clear"` (Fresnel slab of index `ior`, see-through), `"cie171"` (the CIE 171 / Tregenza & Sharples clear-glass polynomial, see-through), `"diffusing"` (a Lambertian transmitter; refused by the solve: not in transport yet), `"opaque"` (render only) | `"clear"` |
+//! | `materials.<m>.glazing` | how `transmission` passes light in transport: `"clear"` (Fresnel slab of index `ior`, see-through), `"cie171"` (the CIE 171 / Tregenza & Sharples clear-glass polynomial, see-through), `"diffusing"` (a two-sided Lambertian transmitter: each face passes `transmission` of its irradiance on to the other as diffuse exitance; the surface gets a back side `"NAME (back)"`, [`Scene::add_back_sides`]; may be tinted), `"opaque"` (render only) | `"clear"` |
 //! | `materials.<m>.specular` | highlight coefficient k_s of point lights, a number or `[r, g, b]`, in [0, 1] | 0 |
 //! | `materials.<m>.shininess` | highlight exponent n_s, in [0, 1e5] | 32 |
 //! | `surfaces[].name` | unique surface name | required |

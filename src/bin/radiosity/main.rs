@@ -1543,7 +1543,9 @@ fn print_summary(
         ) {
             (true, _) => "by clear panes from light meeting their fronts",
             (false, true) => "by diffusing panes, face to face",
-            (false, false) => "by clear panes from light meeting their fronts and diffusing panes face to face",
+            (false, false) => {
+                "by clear panes from light meeting their fronts and diffusing panes face to face"
+            }
         };
         println!(
             "power transmitted {} {pw} {by} (incident {} = reflected + transmitted + absorbed)",
