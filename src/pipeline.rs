@@ -938,23 +938,13 @@ pub fn solve_coupled(
         let problem = Problem::new(operator, &meshed.reflectance, &shot.source, &meshed.area)?;
         return Ok((solve(&problem)?, shot.source.clone(), None));
     }
-    let n = meshed.len();
     let direct = |i: u32| {
         shot.direct
             .as_ref()
             .map_or(Rgb::ZERO, |d| d.irradiance[i as usize])
     };
-    // S(H): the base source plus what each face passes on of its twin's irradiance.
-    let coupled = |h: &dyn Fn(u32) -> Rgb| {
-        let mut out = shot.source.clone();
-        for f in &meshed.pane_faces {
-            out[f.back as usize] += f.kt * h(f.front);
-            out[f.front as usize] += f.kt * h(f.back);
-        }
-        out
-    };
-    let mut source = coupled(&direct);
-    let mut fb = vec![Rgb::ZERO; n];
+    let mut source = coupled_source(shot, &meshed.pane_faces, &direct);
+    let mut fb = vec![Rgb::ZERO; meshed.len()];
     let mut previous: Option<Vec<Rgb>> = None;
     let mut changes: Vec<f64> = Vec::new();
     let (mut iterations, mut history, mut elapsed) = (0, Vec::new(), std::time::Duration::ZERO);
@@ -967,66 +957,19 @@ pub fn solve_coupled(
         elapsed += solution.elapsed;
         inner_converged &= solution.converged;
         operator.apply(&solution.radiosity, &mut fb);
-        let next = coupled(&|i| fb[i as usize] + direct(i));
-        let scale = solution
-            .radiosity
-            .iter()
-            .flat_map(|b| b.iter().copied())
-            .fold(0.0, f64::max);
-        let change = previous.as_ref().map(|p| {
-            let d = p
-                .iter()
-                .zip(&solution.radiosity)
-                .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
-                .fold(0.0, f64::max);
-            if scale > 0.0 {
-                d / scale
-            } else {
-                0.0
-            }
-        });
+        let next = coupled_source(shot, &meshed.pane_faces, &|i| fb[i as usize] + direct(i));
+        let change = previous
+            .as_ref()
+            .map(|p| relative_change(p, &solution.radiosity));
         changes.extend(change);
-        let k = changes.len();
-        let ratio = (k >= 2 && changes[k - 2] > 0.0).then(|| changes[k - 1] / changes[k - 2]);
-        let (done, estimated_error) = match (change, ratio) {
-            (None, _) => (false, f64::INFINITY),
-            (Some(c), _) if c <= tolerance => (true, c),
-            (Some(c), Some(q)) if q < 1.0 => {
-                let tail = c * q / (1.0 - q);
-                (tail <= tolerance, tail)
-            }
-            (Some(c), _) => (false, c),
-        };
-        let solves = k + 1;
-        if done || solves >= MAX_COUPLING_ITERATIONS {
-            // The true residual of the coupled system at B (next = S(B)).
-            let residual = (0..3)
-                .map(|c| {
-                    let (mut r2, mut s2) = (0.0, 0.0);
-                    for i in 0..n {
-                        let r = next[i][c] - solution.radiosity[i][c]
-                            + meshed.reflectance[i][c] * fb[i][c];
-                        r2 += r * r;
-                        s2 += next[i][c] * next[i][c];
-                    }
-                    if s2 > 0.0 {
-                        (r2 / s2).sqrt()
-                    } else {
-                        0.0
-                    }
-                })
-                .fold(0.0, f64::max);
-            let record = PaneCoupling {
-                iterations: solves,
-                last_change: change.unwrap_or(0.0),
-                ratio,
-                estimated_error,
-                converged: done,
-            };
+        let (record, done) = coupling_record(&changes, change, tolerance);
+        if done || record.iterations >= MAX_COUPLING_ITERATIONS {
+            let residual = coupled_residual(&next, &solution.radiosity, &meshed.reflectance, &fb);
             solution.notes.push(format!(
-                "diffusing glazing: the panes' two faces coupled by {solves} solves (last change \
+                "diffusing glazing: the panes' two faces coupled by {} solves (last change \
                  {:.2e} of max B, estimated error {:.2e}{}); residual of the coupled system \
                  {residual:.2e}",
+                record.iterations,
                 record.last_change,
                 record.estimated_error,
                 if done {
@@ -1047,6 +990,80 @@ pub fn solve_coupled(
         previous = Some(solution.radiosity);
         source = next;
     }
+}
+
+/// `S + K P h`: the base source `shot.source` plus what each pane face passes on of its
+/// twin's irradiance `h`.
+fn coupled_source(
+    shot: &FirstShot,
+    faces: &[crate::glazing::PaneFaces],
+    h: &dyn Fn(u32) -> Rgb,
+) -> Vec<Rgb> {
+    let mut out = shot.source.clone();
+    for f in faces {
+        out[f.back as usize] += f.kt * h(f.front);
+        out[f.front as usize] += f.kt * h(f.back);
+    }
+    out
+}
+
+/// `max |a - b| / max |b|` over patches and channels (0 when b is 0).
+fn relative_change(a: &[Rgb], b: &[Rgb]) -> f64 {
+    let scale = b.iter().flat_map(|x| x.iter().copied()).fold(0.0, f64::max);
+    let d = a
+        .iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |c| (x[c] - y[c]).abs()))
+        .fold(0.0, f64::max);
+    if scale > 0.0 {
+        d / scale
+    } else {
+        0.0
+    }
+}
+
+/// The coupling's record after the changes so far (`change` the last, None after the first
+/// solve) and whether it stops: the change at `tolerance`, or its geometric tail below it.
+fn coupling_record(changes: &[f64], change: Option<f64>, tolerance: f64) -> (PaneCoupling, bool) {
+    let k = changes.len();
+    let ratio = (k >= 2 && changes[k - 2] > 0.0).then(|| changes[k - 1] / changes[k - 2]);
+    let (done, estimated_error) = match (change, ratio) {
+        (None, _) => (false, f64::INFINITY),
+        (Some(c), _) if c <= tolerance => (true, c),
+        (Some(c), Some(q)) if q < 1.0 => {
+            let tail = c * q / (1.0 - q);
+            (tail <= tolerance, tail)
+        }
+        (Some(c), _) => (false, c),
+    };
+    let record = PaneCoupling {
+        iterations: k + 1,
+        last_change: change.unwrap_or(0.0),
+        ratio,
+        estimated_error,
+        converged: done,
+    };
+    (record, done)
+}
+
+/// The true relative residual of the coupled system at B: `max_c ||S(B) - B + rho F B||_2 /
+/// ||S(B)||_2`, with `source = S(B)` and `fb = F B`.
+fn coupled_residual(source: &[Rgb], b: &[Rgb], rho: &[Rgb], fb: &[Rgb]) -> f64 {
+    (0..3)
+        .map(|c| {
+            let (mut r2, mut s2) = (0.0, 0.0);
+            for i in 0..b.len() {
+                let r = source[i][c] - b[i][c] + rho[i][c] * fb[i][c];
+                r2 += r * r;
+                s2 += source[i][c] * source[i][c];
+            }
+            if s2 > 0.0 {
+                (r2 / s2).sqrt()
+            } else {
+                0.0
+            }
+        })
+        .fold(0.0, f64::max)
 }
 
 /// What makes a solved run produce nothing useful or less than it seems, in words for the
