@@ -965,31 +965,41 @@ pub fn solve_coupled(
         let (record, done) = coupling_record(&changes, change, tolerance);
         if done || record.iterations >= MAX_COUPLING_ITERATIONS {
             let residual = coupled_residual(&next, &solution.radiosity, &meshed.reflectance, &fb);
-            solution.notes.push(format!(
-                "diffusing glazing: the panes' two faces coupled by {} solves (last change \
-                 {:.2e} of max B, estimated error {:.2e}{}); residual of the coupled system \
-                 {residual:.2e}",
-                record.iterations,
-                record.last_change,
-                record.estimated_error,
-                if done {
-                    ""
-                } else {
-                    ", NOT converged: at the cap"
-                },
-            ));
             solution.iterations = iterations;
             solution.history = history;
             solution.elapsed = elapsed;
-            solution.converged = inner_converged && done;
-            solution.residual = residual;
-            solution.residual_measure = solvers::ResidualMeasure::TrueResidual;
-            solution.power = None;
-            return Ok((solution, next, Some(record)));
+            solution.converged = inner_converged;
+            return Ok((
+                finish_coupled(solution, &record, residual),
+                next,
+                Some(record),
+            ));
         }
         previous = Some(solution.radiosity);
         source = next;
     }
+}
+
+/// The coupled solve's solution: its note, the coupled residual (a true residual), converged
+/// only if the coupling is, no solver power bookkeeping.
+fn finish_coupled(mut solution: Solution, record: &PaneCoupling, residual: f64) -> Solution {
+    solution.notes.push(format!(
+        "diffusing glazing: the panes' two faces coupled by {} solves (last change {:.2e} of \
+         max B, estimated error {:.2e}{}); residual of the coupled system {residual:.2e}",
+        record.iterations,
+        record.last_change,
+        record.estimated_error,
+        if record.converged {
+            ""
+        } else {
+            ", NOT converged: at the cap"
+        },
+    ));
+    solution.converged &= record.converged;
+    solution.residual = residual;
+    solution.residual_measure = solvers::ResidualMeasure::TrueResidual;
+    solution.power = None;
+    solution
 }
 
 /// `S + K P h`: the base source `shot.source` plus what each pane face passes on of its
