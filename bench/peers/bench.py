@@ -25,18 +25,20 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENE = ROOT / "data" / "cornell_box.json"
 REFERENCE_FILE = ROOT / "data" / "reference" / "cornell_floor_points.json"
 
-# Radiance: the direct part with fine, jittered source subdivision and no shadow-test
-# shortcuts; the ambient part without the cache (-aa 0: Monte Carlo at every point), deep
-# bounces with Russian roulette past 16. Only -ad changes between settings.
-RADIANCE_FIXED = ["-ab", "16", "-aa", "0", "-lw", "1e-3", "-lr", "-16",
-                  "-ds", "0.01", "-dj", "1", "-dt", "0", "-dc", "1"]
+# Radiance: the ambient part without the cache (-aa 0: Monte Carlo at every point), a hard
+# reflection limit with a tiny weight cut-off (Russian roulette, -lr < 0 with -lw 1e-3, made
+# larger -ad worse and faster here: docs/peers.md); the direct part with jittered source
+# subdivision and no shadow-test shortcuts. Each setting adds -ab, -ad, -as and -ds.
+RADIANCE_FIXED = ["-aa", "0", "-lw", "1e-6", "-lr", "20", "-dj", "1", "-dt", "0", "-dc", "1"]
 
 SETTINGS = {
     "full": {
         "random_points": 1000,
         "reference_spp": 2 ** 18,
         "mitsuba_spp": [64, 256, 1024, 4096, 16384, 65536],
-        "radiance_ad": [64, 256, 1024, 4096],
+        # (-ab, -ad, -as, -ds)
+        "radiance": [(8, 64, 0, 0.01), (16, 256, 128, 0.01), (16, 1024, 512, 0.001),
+                     (16, 4096, 2048, 0.001)],
         # (max_edge mm, --calc-tolerance)
         "ours": [(40.0, 1e-2), (20.0, 1e-2), (20.0, 2.5e-3), (20.0, 1e-3), (10.0, 2.5e-3)],
     },
@@ -44,7 +46,7 @@ SETTINGS = {
         "random_points": 1000,
         "reference_spp": 2 ** 13,
         "mitsuba_spp": [64, 1024],
-        "radiance_ad": [64],
+        "radiance": [(8, 64, 0, 0.01)],
         "ours": [(40.0, 1e-2)],
     },
 }
@@ -142,9 +144,14 @@ class Radiance:
         with open(self.octree, "wb") as f:
             subprocess.run([str(self.bin / "oconv"), str(rad)], stdout=f, check=True)
 
-    def run(self, pts, ad: int, seed: int):
+    @staticmethod
+    def options(setting) -> list[str]:
+        ab, ad, ss, ds = setting
+        return ["-ab", str(ab), "-ad", str(ad), "-as", str(ss), "-ds", str(ds)]
+
+    def run(self, pts, setting, seed: int):
         rays = "".join(f"{x!r} {PROBE_LIFT!r} {z!r} 0 1 0\n" for x, z in pts).encode()
-        args = [str(self.bin / "rtrace"), "-h-", "-I", "-n", "2", "-ad", str(ad),
+        args = [str(self.bin / "rtrace"), "-h-", "-I", "-n", "2", *self.options(setting),
                 *RADIANCE_FIXED, str(self.octree)]
         t = time.perf_counter()
         out = subprocess.run(args, input=rays, capture_output=True, check=True).stdout
@@ -273,8 +280,8 @@ def main() -> int:
 
     for spp in cfg["mitsuba_spp"]:
         measure(mitsuba, f"{spp} spp", spp)
-    for ad in cfg["radiance_ad"]:
-        measure(radiance, f"-ad {ad}", ad)
+    for setting in cfg["radiance"]:
+        measure(radiance, " ".join(Radiance.options(setting)), setting)
     for setting in cfg["ours"]:
         measure(ours, f"--max-edge {setting[0]:g} --calc-tolerance {setting[1]:g}", setting)
 
