@@ -2,7 +2,7 @@
 # The peer benchmark (issue 20): our program, Mitsuba 3 and Radiance at the same Cornell box
 # floor points, one table. Not part of CI or `cargo test`. See bench/peers/README.md.
 #
-#   bench/peers/run.sh            # the full run (about 15-20 minutes on 2 cores)
+#   bench/peers/run.sh            # the full run (25 minutes on 2 loaded cores)
 #   bench/peers/run.sh --quick    # a few settings, well under a minute after the installs
 #
 # Makes bench/peers/.venv (gitignored) with Mitsuba 3 and pyradiance from the Python
