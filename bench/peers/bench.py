@@ -40,7 +40,10 @@ SETTINGS = {
         "radiance": [(8, 64, 0, 0.01), (16, 256, 128, 0.01), (16, 1024, 512, 0.001),
                      (16, 4096, 2048, 0.001)],
         # (max_edge mm, --calc-tolerance)
-        "ours": [(40.0, 1e-2), (20.0, 1e-2), (20.0, 2.5e-3), (20.0, 1e-3), (10.0, 2.5e-3)],
+        # 80 and 60 mm bracket our 2% and 1% crossings (added after the run in docs/peers.md,
+        # whose supplement measured them separately).
+        "ours": [(80.0, 1e-2), (60.0, 1e-2), (40.0, 1e-2), (20.0, 1e-2), (20.0, 2.5e-3),
+                 (20.0, 1e-3), (10.0, 2.5e-3)],
     },
     "quick": {
         "random_points": 1000,
