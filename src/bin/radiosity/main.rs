@@ -25,6 +25,7 @@ use radiosity::solvers::{SolverKind, SolverOptions};
 mod batch;
 mod bench;
 mod bench_batch;
+mod bench_stages;
 mod signals;
 
 /// Finite-element radiosity: scene in, per-vertex radiosity out.
@@ -254,6 +255,9 @@ struct BenchArgs {
     /// variants on one F).
     #[arg(long)]
     batch: bool,
+    /// Only the default job's stage table: where `cargo run --release`'s time goes.
+    #[arg(long)]
+    stages: bool,
 }
 
 #[derive(Args, Debug)]
@@ -525,6 +529,8 @@ fn main() -> ExitCode {
             bench::luminaires(args.quick)
         } else if args.batch {
             bench_batch::run(args.quick)
+        } else if args.stages {
+            bench_stages::run(args.quick)
         } else {
             bench::run(args.quick)
         }),
