@@ -225,3 +225,19 @@ impl GridBuilder {
         self.surfaces.push(first_patch..self.patches.len() as u32);
     }
 }
+
+/// Calculation points `(position, normal)` as the comma-separated JSON objects of a
+/// `calculations` entry's `points` list.
+pub fn points_json(points: &[(DVec3, DVec3)]) -> String {
+    points
+        .iter()
+        .map(|(p, n)| {
+            format!(
+                r#"{{"position": {:?}, "normal": {:?}}}"#,
+                p.to_array(),
+                n.to_array()
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(",")
+}

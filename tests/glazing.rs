@@ -380,6 +380,30 @@ fn a_room_with_a_window_and_a_light_outside_agrees_with_the_path_tracer() {
     // A point light outside the window above a ground seen through it; a reflective interior,
     // a reflecting pane. Points see the ground through the window (the gather and the form
     // factors through glass) and the light through it (the shadow rays' transmittance).
+    // Patches of 0.25: at 0.5 the piecewise-constant ground seen through the window is 2.9%
+    // low at point 5 (measured), at 0.25 every point is within 0.6%; 1% besides both stated
+    // errors (measured: every point within 0.6%, the one looking out through the window at
+    // the ground 0.15%).
+    window_room_against_the_path_tracer(
+        r#"{"reflectance": 0.1, "transmission": 0.8, "ior": 1.5}"#,
+        DVec3::new(2.0, 3.0, 2.999),
+        -DVec3::Z,
+        3,
+        0.01,
+    );
+}
+
+/// The 4 x 4 x 3 window room (reflectance 0.5) with a point light outside above a ground, its
+/// window of material `glass`: seven points (six inside, the last at `last`, `last_normal`)
+/// from the calculation stage against the path tracer (65,536 walks, `seed`), within 4
+/// combined standard errors plus `band` of the reference.
+fn window_room_against_the_path_tracer(
+    glass: &str,
+    last: DVec3,
+    last_normal: DVec3,
+    seed: u64,
+    band: f64,
+) {
     let points: Vec<(DVec3, DVec3)> = vec![
         (DVec3::new(2.0, 1.5, 0.0), DVec3::Z),
         (DVec3::new(1.0, 3.0, 0.0), DVec3::Z),
@@ -387,31 +411,19 @@ fn a_room_with_a_window_and_a_light_outside_agrees_with_the_path_tracer() {
         (DVec3::new(2.0, 2.0, 2.999), -DVec3::Z),
         (DVec3::new(0.001, 1.0, 1.0), DVec3::X),
         (DVec3::new(2.0, 0.5, 1.5), -DVec3::Y),
-        (DVec3::new(2.0, 3.0, 2.999), -DVec3::Z),
+        (last, last_normal),
     ];
-    let listed: Vec<String> = points
-        .iter()
-        .map(|(p, n)| {
-            format!(
-                r#"{{"position": {:?}, "normal": {:?}}}"#,
-                p.to_array(),
-                n.to_array()
-            )
-        })
-        .collect();
     let text = window_room(
         r#"{"reflectance": 0.5}"#,
-        r#"{"reflectance": 0.1, "transmission": 0.8, "ior": 1.5}"#,
+        glass,
         false,
         &format!(
             r#", "lights": [{{"position": [2.0, -1.0, 2.5], "intensity": 40}}],
                 "calculations": [{{"name": "pts", "points": [{}]}}]"#,
-            listed.join(",")
+            common::points_json(&points)
         ),
     );
     let s = parse(&text).expect("the room");
-    // Patches of 0.25: at 0.5 the piecewise-constant ground seen through the window is 2.9%
-    // low at point 5 (measured), at 0.25 every point is within 0.6%.
     let options = SolveOptions {
         max_edge: Some(0.25),
         ..SolveOptions::default()
@@ -428,7 +440,7 @@ fn a_room_with_a_window_and_a_light_outside_agrees_with_the_path_tracer() {
         &trace,
         &points,
         65_536,
-        3,
+        seed,
         &|_| {},
     )
     .expect("the reference");
@@ -438,11 +450,9 @@ fn a_room_with_a_window_and_a_light_outside_agrees_with_the_path_tracer() {
             want > 0.0 && se[0] < 0.02 * want,
             "point {k}: {want} ± {se:?}"
         );
-        // Both stated errors, 4 sigma, and 1% for the piecewise-constant solution (measured:
-        // every point within 0.6%, the one looking out through the window at the ground 0.15%).
         let sigma = se[0].hypot(v.std_error[0]);
         assert!(
-            (got - want).abs() <= 4.0 * sigma + 0.01 * want,
+            (got - want).abs() <= 4.0 * sigma + band * want,
             "point {k}: {got} vs reference {want} ± {} (calc ± {})",
             se[0],
             v.std_error[0]
@@ -731,74 +741,19 @@ fn diffusing_panes_conserve_energy_and_every_solver_agrees() {
 
 #[test]
 fn a_room_behind_a_diffusing_window_agrees_with_the_path_tracer() {
-    // The clear-window room of the test above with a diffusing pane: the light outside and
-    // the ground reach the room only through the pane's back face; the path tracer passes on
-    // kt at each pane face it meets (a diffuse transmission event), independent of the
-    // coupled solve.
-    let points: Vec<(DVec3, DVec3)> = vec![
-        (DVec3::new(2.0, 1.5, 0.0), DVec3::Z),
-        (DVec3::new(1.0, 3.0, 0.0), DVec3::Z),
-        (DVec3::new(2.0, 3.999, 1.5), -DVec3::Y),
-        (DVec3::new(2.0, 2.0, 2.999), -DVec3::Z),
-        (DVec3::new(0.001, 1.0, 1.0), DVec3::X),
-        (DVec3::new(2.0, 0.5, 1.5), -DVec3::Y),
-        (DVec3::new(2.0, -0.5, 0.0), DVec3::Z),
-    ];
-    let listed: Vec<String> = points
-        .iter()
-        .map(|(p, n)| {
-            format!(
-                r#"{{"position": {:?}, "normal": {:?}}}"#,
-                p.to_array(),
-                n.to_array()
-            )
-        })
-        .collect();
-    let text = window_room(
-        r#"{"reflectance": 0.5}"#,
+    // The clear-window room above with a diffusing pane: the light outside and the ground
+    // reach the room only through the pane's back face; the path tracer passes on kt at each
+    // pane face it meets (a diffuse transmission event), independent of the coupled solve.
+    // The last point is outside, on the ground. Measured: every point within 1.2% (at most
+    // 2.4 of the path tracer's standard errors, about 1.3% here: light enters only by walks
+    // that find the pane).
+    window_room_against_the_path_tracer(
         r#"{"reflectance": 0.1, "transmission": 0.8, "glazing": "diffusing"}"#,
-        false,
-        &format!(
-            r#", "lights": [{{"position": [2.0, -1.0, 2.5], "intensity": 40}}],
-                "calculations": [{{"name": "pts", "points": [{}]}}]"#,
-            listed.join(",")
-        ),
-    );
-    let s = parse(&text).expect("the room");
-    let options = SolveOptions {
-        max_edge: Some(0.25),
-        ..SolveOptions::default()
-    };
-    let solved = common::solve(&s, &options);
-    let values = &calc(&s, &solved)[0].values;
-    let sources = light::sources(&s, &solved.mesh, &solved.emission);
-    let trace = TraceMesh::with_panes(&solved.mesh, glazing::patch_panes(&s, &solved.mesh));
-    let reference = radiosity::reference::point_irradiance_reference_lit(
-        &solved.mesh,
-        &solved.reflectance,
-        &solved.emission,
-        &sources,
-        &trace,
-        &points,
-        65_536,
+        DVec3::new(2.0, -0.5, 0.0),
+        DVec3::Z,
         5,
-        &|_| {},
-    )
-    .expect("the reference");
-    for (k, ((h, se), v)) in reference.iter().zip(values).enumerate() {
-        let (want, got) = (h[0], v.irradiance[0]);
-        assert!(
-            want > 0.0 && se[0] < 0.02 * want,
-            "point {k}: {want} ± {se:?}"
-        );
-        let sigma = se[0].hypot(v.std_error[0]);
-        assert!(
-            (got - want).abs() <= 4.0 * sigma + 0.02 * want,
-            "point {k}: {got} vs reference {want} ± {} (calc ± {})",
-            se[0],
-            v.std_error[0]
-        );
-    }
+        0.02,
+    );
 }
 
 #[test]

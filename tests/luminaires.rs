@@ -549,22 +549,13 @@ fn a_luminaire_lit_room_agrees_with_the_path_traced_reference() {
             (DVec3::new(0.0, 1.69, 2.0), -DVec3::Y),
         ])
         .collect();
-    let listed: Vec<String> = points
-        .iter()
-        .map(|(p, n)| {
-            format!(
-                r#"{{"position": {:?}, "normal": {:?}}}"#,
-                p.to_array(),
-                n.to_array()
-            )
-        })
-        .collect();
+    let listed = common::points_json(&points);
     let text = scene_with(
         &entry,
         &black_box("w"),
         &format!(
             r#""meshing": {{"max_edge": 0.25}}, "calculations": [{{"name": "pts", "points": [{}]}}],"#,
-            listed.join(",")
+            listed
         ),
     );
     let s = parse(&text);

@@ -28,19 +28,10 @@ fn quad(name: &str, material: &str, c: [[f64; 3]; 4]) -> String {
 
 /// Calculation points `(position, normal)` as a `calculations` entry.
 fn calc_points(points: &[(DVec3, DVec3)]) -> String {
-    let listed: Vec<String> = points
-        .iter()
-        .map(|(p, n)| {
-            format!(
-                r#"{{"position": {:?}, "normal": {:?}}}"#,
-                p.to_array(),
-                n.to_array()
-            )
-        })
-        .collect();
+    let listed = common::points_json(points);
     format!(
         r#", "calculations": [{{"name": "pts", "points": [{}]}}]"#,
-        listed.join(",")
+        listed
     )
 }
 

@@ -37,13 +37,10 @@ fn calc_points(points: &[DVec3]) -> String {
     if points.is_empty() {
         return String::new();
     }
-    let listed: Vec<String> = points
-        .iter()
-        .map(|p| format!(r#"{{"position": {:?}, "normal": [0, 0, 1]}}"#, p.to_array()))
-        .collect();
+    let up: Vec<(DVec3, DVec3)> = points.iter().map(|&p| (p, DVec3::Z)).collect();
     format!(
         r#", "calculations": [{{"name": "pts", "points": [{}]}}]"#,
-        listed.join(",")
+        common::points_json(&up)
     )
 }
 
@@ -316,16 +313,7 @@ fn a_sunlit_room_with_a_roof_opening_agrees_with_the_path_traced_reference() {
         (DVec3::new(2.0, 0.001, 1.0), DVec3::Y),
         (DVec3::new(2.0, 1.0, 2.999), -DVec3::Z),
     ];
-    let listed: Vec<String> = points
-        .iter()
-        .map(|(p, n)| {
-            format!(
-                r#"{{"position": {:?}, "normal": {:?}}}"#,
-                p.to_array(),
-                n.to_array()
-            )
-        })
-        .collect();
+    let listed = common::points_json(&points);
     let text = scene_text(
         &roof_light_room(),
         &format!(
@@ -334,7 +322,7 @@ fn a_sunlit_room_with_a_roof_opening_agrees_with_the_path_traced_reference() {
         ),
         &format!(
             r#", "meshing": {{"max_edge": 0.25}}, "calculations": [{{"name": "pts", "points": [{}]}}]"#,
-            listed.join(",")
+            listed
         ),
     );
     let s = parse(&text).expect("the room");
