@@ -312,7 +312,7 @@ pub fn calculation_stage(
         ),
         crate::trace::Accel::Bvh,
     );
-    let sources = crate::light::sources(scene, &solved.mesh, &solved.emission);
+    let sources = calculation_sources(scene, solved);
     let out = crate::calc::evaluate(
         solved,
         &trace,
@@ -323,6 +323,19 @@ pub fn calculation_stage(
     );
     progress.end();
     out
+}
+
+/// The light sources of calculation points: the scene's ([`crate::light::sources`]) and the
+/// faces of diffusing panes as secondary sources ([`crate::light::pane_sources`]).
+pub fn calculation_sources<'a>(scene: &'a Scene, solved: &Solved) -> Vec<crate::light::Light<'a>> {
+    let sources = crate::light::sources(scene, &solved.mesh, &solved.emission);
+    crate::light::pane_sources(
+        sources,
+        &crate::glazing::diffusing_faces(scene, &solved.mesh),
+        &solved.mesh,
+        &solved.radiosity,
+        &solved.emission,
+    )
 }
 
 /// Reports progress of the long stages; the binary shows bars, tests pass [`NoProgress`].

@@ -291,7 +291,7 @@ impl Unit<'_> {
         let calculations = if self.scene.calculations.is_empty() {
             Vec::new()
         } else {
-            let sources = crate::light::sources(&scene_g, &solved.mesh, &solved.emission);
+            let sources = pipeline::calculation_sources(&scene_g, &solved);
             crate::calc::evaluate(
                 &solved,
                 self.tracer,

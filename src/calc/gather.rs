@@ -7,10 +7,13 @@
 //!   patches and `V_S` the visible fraction of [`CalcOptions::shadow_rays`] stratified shadow
 //!   rays spread over the surface by factor: exact where a surface is wholly visible or wholly
 //!   hidden, the successive-difference variance `(E_S F_S)^2 Var(p)` in penumbra. Point lights give
-//!   `I cos / r^2` behind one shadow ray each (exact).
+//!   `I cos / r^2` behind one shadow ray each (exact). The faces of diffusing panes are
+//!   secondary sources of their solved `B - E`, per patch, sampled the same way
+//!   ([`crate::light::Light::Panes`], [`crate::pipeline::calculation_sources`]).
 //! - `H_indirect`: `(1/N) sum_k (B(y_k) - E(y_k))` over [`CalcOptions::gather_rays`] `N`
 //!   cosine-weighted rays, stratified, `B(y)` the Gouraud-interpolated radiosity where ray `k`
-//!   lands; its variance by collapsed strata.
+//!   lands (0 on a diffusing pane's face: its light is in `H_direct`); its variance by
+//!   collapsed strata.
 //!
 //! The stated standard error is `sqrt(Var_direct + Var_indirect)` per channel: the sampling
 //! noise of this point's estimate. What it does not include is the discretisation and

@@ -277,6 +277,38 @@ pub enum Light<'a> {
     /// The sky ([`sky`]), a luminance distribution at infinity; its targets carry
     /// [`sky::SKY_ELEMENT`], not a delta index.
     Sky(SkyLight),
+    /// The faces of diffusing panes as secondary sources of their solved radiosity less
+    /// emission (calculation points only, [`pane_sources`]): a small bright pane lighting a
+    /// room is sampled by its exact kernel instead of found by gather rays, which then count
+    /// nothing where they meet it.
+    Panes(Emitters),
+}
+
+/// `sources` with the faces of diffusing panes ([`crate::glazing::diffusing_faces`]) added as
+/// a [`Light::Panes`] source of exitance `B - E` per face (`radiosity`, `emission` per patch):
+/// for gathers at calculation points, which must then count nothing for rays meeting those
+/// faces ([`Light::samples_radiosity_of`]). Unchanged without diffusing panes.
+pub fn pane_sources<'a>(
+    mut sources: Vec<Light<'a>>,
+    faces: &[crate::glazing::PaneFaces],
+    mesh: &Mesh,
+    radiosity: &[Rgb],
+    emission: &[Rgb],
+) -> Vec<Light<'a>> {
+    if faces.is_empty() {
+        return sources;
+    }
+    let mut exitance = vec![Rgb::ZERO; mesh.patches.len()];
+    for f in faces {
+        for i in [f.front as usize, f.back as usize] {
+            exitance[i] = Rgb::from_fn(|c| (radiosity[i][c] - emission[i][c]).max(0.0));
+        }
+    }
+    let panes = Emitters::new(mesh, &exitance);
+    if !panes.is_empty() {
+        sources.push(Light::Panes(panes));
+    }
+    sources
 }
 
 /// The sources of a scene meshed into `mesh` with per-patch `emission`, in the order their
@@ -399,9 +431,15 @@ pub fn first_shot(
 }
 
 impl Light<'_> {
+    /// Whether this source samples patch `patch`'s radiosity (less emission) directly, so a
+    /// gather ray meeting it must count nothing ([`Light::Panes`]).
+    pub fn samples_radiosity_of(&self, patch: u32) -> bool {
+        matches!(self, Light::Panes(p) if p.pick_probability(patch) > 0.0)
+    }
+
     fn source(&self) -> &dyn LightSource {
         match self {
-            Light::Emitters(e) => e,
+            Light::Emitters(e) | Light::Panes(e) => e,
             Light::Points(p) => p,
             Light::Luminaires(l) => l,
             Light::Sun(s) => s,

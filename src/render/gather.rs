@@ -21,7 +21,9 @@
 //!   stratified (one jittered point in each of `rows x cols = N` cells of the unit square,
 //!   mapped by Malley's method: pdf `cos / pi`, so each ray's irradiance estimate is `pi L = B`), `B(y)` the Gouraud
 //!   interpolated radiosity where ray `k` lands, minus that patch's emission (counted in the
-//!   direct term); 0 on back sides and for rays that leave the scene. A ray meeting a clear
+//!   direct term); 0 on back sides, for rays that leave the scene, and on the faces of
+//!   diffusing panes when a source samples them ([`crate::light::Light::Panes`], calculation
+//!   points only). A ray meeting a clear
 //!   pane ([`crate::glazing`]) goes on through it with weight `tau(theta)` and adds what it
 //!   meets beyond, weighted, as the form factors do.
 //!
@@ -263,6 +265,9 @@ pub(crate) fn gather_irradiance(
             continue;
         }
         let j = y.patch as usize;
+        if sources.iter().any(|s| s.samples_radiosity_of(y.patch)) {
+            continue; // a diffusing pane's face, sampled as a source (`light::pane_sources`)
+        }
         if let Some(nf) = near {
             if hit.t < nf.factor * solved.mesh.patches[j].area.sqrt() {
                 let rho = solved.reflectance[j];

@@ -134,7 +134,11 @@ impl Renderer<'_> {
     fn emitters(&self) -> Option<&Emitters> {
         self.sources.iter().find_map(|s| match s {
             Light::Emitters(e) => Some(e),
-            Light::Points(_) | Light::Luminaires(_) | Light::Sun(_) | Light::Sky(_) => None,
+            Light::Points(_)
+            | Light::Luminaires(_)
+            | Light::Sun(_)
+            | Light::Sky(_)
+            | Light::Panes(_) => None,
         })
     }
 }
