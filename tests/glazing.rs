@@ -657,12 +657,14 @@ fn a_frosted_roof_passes_exactly_kt_pi_l_into_a_black_box() {
         }
         // The sky's first shot on the top, 256 stratified rays per patch.
         assert!((h_top / (pi * l) - 1.0).abs() < 2e-3, "{kind:?}: {h_top}");
+        // The points sample the uniform back face by the exact kernel (a secondary source,
+        // `light::Light::Panes`): exact up to the top's first shot, which is exact here (every
+        // stratified ray of an open horizontal patch sees the uniform sky).
         let values = &calc(&s, &solved)[0].values;
         for (v, want) in values.iter().zip(want) {
             let got = v.irradiance[0];
             assert!(
-                (got - want).abs() <= 0.01 * want
-                    && (got - want).abs() <= 4.0 * v.std_error[0] + 2e-3 * want,
+                (got - want).abs() <= 1e-9 * want,
                 "{kind:?}: {got} ± {} vs {want}",
                 v.std_error[0]
             );
