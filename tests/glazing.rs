@@ -772,6 +772,16 @@ fn back_sides_are_named_apart_emit_nothing_and_are_met_from_their_side() {
           {"name": "panel (back)", "material": "white", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]}],
         "meshing": {"max_edge": 0.5}}"#;
     let s = parse(text).expect("the panel");
+    // Batch lighting groups: the back side emits nothing, so a grouped panel adds no
+    // ungrouped source.
+    let grouped = parse(&text.replace(
+        r#""name": "panel", "material": "panel","#,
+        r#""name": "panel", "material": "panel", "group": "luminous ceiling","#,
+    ))
+    .expect("the grouped panel");
+    let (groups, ungrouped) = radiosity::batch::manifest::scene_groups(&grouped);
+    assert_eq!(groups.into_iter().collect::<Vec<_>>(), ["luminous ceiling"]);
+    assert!(!ungrouped);
     assert_eq!(s.surfaces.len(), 3);
     assert_eq!(s.surfaces[2].name, "panel (back 2)");
     assert_eq!(s.surfaces[2].back_of, Some(0));

@@ -630,8 +630,9 @@ pub fn scene_groups(scene: &Scene) -> (BTreeSet<String>, bool) {
     {
         add(None);
     }
+    // Back sides of diffusing panes emit nothing (their fronts carry the group).
     for (i, s) in scene.surfaces.iter().enumerate() {
-        if scene.materials[s.material].emission.max_channel() > 0.0 {
+        if s.back_of.is_none() && scene.materials[s.material].emission.max_channel() > 0.0 {
             add(scene.groups.surface(i));
         }
     }
