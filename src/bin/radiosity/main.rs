@@ -550,6 +550,9 @@ fn main() -> ExitCode {
             ExitCode::from(EXIT_NOT_CONVERGED)
         }
         Err(e) => {
+            // An output refused because a signal is ending the run: the signal's thread
+            // exits with its own code (130 / 143) and says so; this thread must not race it.
+            signals::await_exit_if_interrupted();
             eprintln!("error: {}", error_text(&e));
             ExitCode::FAILURE
         }

@@ -13,6 +13,23 @@
 //! Elsewhere than on Unix nothing is installed: the default handling ends the process, and the
 //! temporary files it leaves are removed by a later run once they are an hour old.
 
+/// Set by the signal thread before it abandons the temporary files, so that an error they
+/// cause elsewhere (an output refused: `io::ErrorKind::Interrupted`) is known to be the
+/// signal's doing ([`await_exit_if_interrupted`]).
+static RECEIVED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// When a signal is ending the run, waits for its thread to exit the process (with 128 + the
+/// signal's number, after saying so); returns at once otherwise. Without this the main thread,
+/// failing on an output the abandoned registry refuses, could exit first with code 1 and an
+/// error about the interruption instead of the signal's code.
+pub fn await_exit_if_interrupted() {
+    if RECEIVED.load(std::sync::atomic::Ordering::SeqCst) {
+        loop {
+            std::thread::park();
+        }
+    }
+}
+
 /// Starts the thread that waits for SIGINT and SIGTERM.
 ///
 /// # Errors
@@ -25,6 +42,7 @@ pub fn install() -> anyhow::Result<()> {
         .name("signals".into())
         .spawn(move || {
             if let Some(signal) = signals.forever().next() {
+                RECEIVED.store(true, std::sync::atomic::Ordering::SeqCst);
                 let removed = radiosity::export::tempfiles::abandon_all();
                 let name = if signal == SIGINT {
                     "SIGINT"
