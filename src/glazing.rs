@@ -124,6 +124,20 @@ impl Pane {
         matches!(self, Pane::Clear { .. })
     }
 
+    /// Whether this is a face of a diffusing pane (one-sided, coupled to its twin).
+    pub fn is_diffusing(&self) -> bool {
+        matches!(self, Pane::Diffusing { .. })
+    }
+
+    /// The transmittance `k_t` a diffusing pane's face passes on diffusely to its twin; black
+    /// for every other pane.
+    pub fn diffuse_kt(&self) -> Rgb {
+        match *self {
+            Pane::Diffusing { kt } => kt,
+            _ => Rgb::ZERO,
+        }
+    }
+
     /// `tau(theta)` per channel for `cos = |cos theta|` (0 for panes that are not clear).
     pub fn tau(&self, cos: f64) -> Rgb {
         match *self {
@@ -246,10 +260,7 @@ pub fn missing_back_side(scene: &crate::scene::Scene) -> Option<&str> {
 pub fn one_sided_panes(scene: &crate::scene::Scene, mesh: &meshing::Mesh) -> Vec<Pane> {
     patch_panes(scene, mesh)
         .into_iter()
-        .map(|p| match p {
-            Pane::Diffusing { .. } => p,
-            _ => Pane::Opaque,
-        })
+        .map(|p| if p.is_diffusing() { p } else { Pane::Opaque })
         .collect()
 }
 

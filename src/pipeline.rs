@@ -1369,7 +1369,11 @@ fn add_first_shot(
     energy: &mut EnergyBalance,
 ) {
     for (i, total) in irradiance.iter_mut().enumerate() {
-        let (a, rho, kt) = (meshed.area[i], meshed.reflectance[i], diffuse_kt(meshed, i));
+        let (a, rho, kt) = (
+            meshed.area[i],
+            meshed.reflectance[i],
+            meshed.panes[i].diffuse_kt(),
+        );
         for c in 0..3 {
             let h = direct.irradiance[i][c];
             total[c] += h;
@@ -1478,20 +1482,11 @@ fn implied_irradiance(rows: &dyn FormFactorRows, b: &[Rgb], rho: &[Rgb], s: &[Rg
         .collect()
 }
 
-/// The transmittance a patch passes on diffusely to its twin (the faces of diffusing panes),
-/// zero for every other patch.
-fn diffuse_kt(meshed: &Meshed, i: usize) -> Rgb {
-    match meshed.panes[i] {
-        crate::glazing::Pane::Diffusing { kt } => kt,
-        _ => Rgb::ZERO,
-    }
-}
-
 fn energy_balance(meshed: &Meshed, b: &[Rgb], h: &[Rgb], row_sums: &[f64]) -> EnergyBalance {
     let (area, rho, e) = (&meshed.area, &meshed.reflectance, &meshed.emission);
     let mut out = EnergyBalance::default();
     for i in 0..area.len() {
-        let kt = diffuse_kt(meshed, i);
+        let kt = meshed.panes[i].diffuse_kt();
         for c in 0..3 {
             out.emitted[c] += area[i] * e[i][c];
             out.absorbed[c] += area[i] * (1.0 - rho[i][c] - kt[c]) * h[i][c];

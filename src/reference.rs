@@ -174,10 +174,7 @@ impl RayScene for TraceMesh {
     }
 
     fn diffuse_kt(&self, patch: u32) -> Rgb {
-        match self.pane(patch) {
-            crate::glazing::Pane::Diffusing { kt } => kt,
-            _ => Rgb::ZERO,
-        }
+        self.pane(patch).diffuse_kt()
     }
 }
 

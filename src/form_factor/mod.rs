@@ -296,7 +296,7 @@ pub fn make_method<'a>(
             )?
             .with_one_sided(
                 (0..mesh.patches.len() as u32)
-                    .map(|i| matches!(trace.pane(i), crate::glazing::Pane::Diffusing { .. }))
+                    .map(|i| trace.pane(i).is_diffusing())
                     .collect(),
             ),
         ),

@@ -121,7 +121,7 @@ impl TraceMesh {
         // The two faces of a diffusing pane: coincident, facing opposite ways, each met from
         // its front only.
         let one_sided: Vec<u32> = (0..panes.len() as u32)
-            .filter(|&i| matches!(panes[i as usize], Pane::Diffusing { .. }))
+            .filter(|&i| panes[i as usize].is_diffusing())
             .flat_map(|i| out.patch_prims(i))
             .collect();
         out.bvh.set_one_sided(&one_sided);
