@@ -15,6 +15,7 @@ pub mod contacts;
 pub mod export;
 pub mod form_factor;
 pub mod glazing;
+pub mod hierarchy;
 pub mod light;
 pub mod photometry;
 pub mod pipeline;

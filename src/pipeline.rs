@@ -67,6 +67,9 @@ pub struct SolveOptions {
     /// parts removed, the mesh graded toward contacts; `None` (`--no-imprint`) meshes surfaces
     /// as given.
     pub imprint: Option<meshing::ImprintOptions>,
+    /// Solve hierarchically ([`crate::hierarchy`]: element quadtrees and error-priced links in
+    /// place of a form-factor method's rows); None: the method of `form_factor`.
+    pub hierarchy: Option<crate::hierarchy::HierarchyOptions>,
 }
 
 impl Default for SolveOptions {
@@ -84,6 +87,7 @@ impl Default for SolveOptions {
             light_samples: crate::light::DEFAULT_LIGHT_SAMPLES,
             reconcile: Reconcile::default(),
             imprint: Some(meshing::ImprintOptions::default()),
+            hierarchy: None,
         }
     }
 }
@@ -165,6 +169,8 @@ pub enum PipelineError {
     Solve(#[from] solvers::SolveError),
     #[error("problem: {0}")]
     Problem(#[from] solvers::ProblemError),
+    #[error("hierarchical radiosity: {0}")]
+    Hierarchy(#[from] crate::hierarchy::HierarchyError),
 }
 
 /// Seconds spent in each stage.
@@ -298,6 +304,8 @@ pub struct Solved {
     pub timings: Timings,
     /// How the faces of diffusing panes were coupled ([`solve_coupled`]); None without them.
     pub pane_coupling: Option<PaneCoupling>,
+    /// What the element hierarchy became, when the scene was solved hierarchically.
+    pub hierarchy: Option<crate::hierarchy::HierarchySummary>,
 }
 
 /// Values at the scene's calculation points and grids ([`crate::calc`]): a final gather at
@@ -1274,6 +1282,9 @@ pub fn solve_scene(
     options: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solved, PipelineError> {
+    if let Some(hierarchy) = &options.hierarchy {
+        return crate::hierarchy::solve_scene(scene, options, hierarchy, progress);
+    }
     let t_all = Instant::now();
     let mut timings = Timings::default();
     let t = Instant::now();
@@ -1340,6 +1351,7 @@ pub fn assemble(
         solution,
         timings: Timings::default(),
         pane_coupling: None,
+        hierarchy: None,
         mesh: meshed.mesh,
         max_edge: meshed.max_edge,
         reflectance: meshed.reflectance,
@@ -1440,7 +1452,7 @@ fn std_errors(
 
 /// `H = F B + H_pt`: the first shot's power arrives, a `(1 - rho)` share is absorbed at once
 /// and the rest is reflected (already inside B).
-fn add_first_shot(
+pub(crate) fn add_first_shot(
     meshed: &Meshed,
     direct: &crate::light::DirectLight,
     irradiance: &mut [Rgb],
@@ -1553,7 +1565,12 @@ fn implied_irradiance(rows: &dyn FormFactorRows, b: &[Rgb], rho: &[Rgb], s: &[Rg
         .collect()
 }
 
-fn energy_balance(meshed: &Meshed, b: &[Rgb], h: &[Rgb], row_sums: &[f64]) -> EnergyBalance {
+pub(crate) fn energy_balance(
+    meshed: &Meshed,
+    b: &[Rgb],
+    h: &[Rgb],
+    row_sums: &[f64],
+) -> EnergyBalance {
     let (area, rho, e) = (&meshed.area, &meshed.reflectance, &meshed.emission);
     let mut out = EnergyBalance::default();
     for i in 0..area.len() {

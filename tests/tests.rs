@@ -53,3 +53,5 @@ mod glazing;
 mod batch;
 // The sky (issue 16): CIE skies against closed forms through openings, the ground, daylight factors.
 mod sky;
+// Hierarchical radiosity (issue 12): the furnace, an area light at points, reciprocity, bad input.
+mod hierarchy;

@@ -30,7 +30,8 @@ mod subdivide;
 
 pub use imprint::{HiddenPart, ImprintOptions, ImprintSummary, ImprintWarning};
 pub use mesh::{
-    mesh_surfaces, Mesh, MeshError, MeshOptions, Patch, PatchId, SurfaceFaces, SurfaceId,
+    mesh_surfaces, HangingVertex, Mesh, MeshError, MeshOptions, Patch, PatchId, SurfaceFaces,
+    SurfaceId,
 };
 pub use polygon::{Polygon, PolygonError, MAX_COORDINATE, MIN_DIAMETER, PLANARITY_TOLERANCE};
 pub use subdivide::{estimate_patch_count, DEFAULT_GRADING_LEVELS, DEFAULT_GRADING_RATIO};

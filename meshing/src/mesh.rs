@@ -123,6 +123,21 @@ pub struct Mesh {
     vertex_patch_indices: Vec<u32>,
     /// What imprinting did (contacts cut, hidden area, warnings); default when it did not run.
     pub imprint: ImprintSummary,
+    /// Vertices that lie on an edge of a coarser patch without being its corner (a
+    /// hierarchical mesh's T-junctions), in the order their values are interpolated; empty for
+    /// a conforming mesh. [`Mesh::vertex_average`] gives each the mean of its edge's two ends,
+    /// so per-vertex values are continuous across the coarse edge.
+    pub hanging: Vec<HangingVertex>,
+}
+
+/// A vertex at the midpoint of the edge `(a, b)` of a coarser patch that does not have it as a
+/// corner: its per-vertex value is `(value(a) + value(b)) / 2`. `a` or `b` may be hanging
+/// vertices themselves, listed earlier.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct HangingVertex {
+    pub vertex: u32,
+    pub a: u32,
+    pub b: u32,
 }
 
 impl Mesh {
@@ -156,6 +171,7 @@ impl Mesh {
             vertex_patch_offsets: counts,
             vertex_patch_indices: indices,
             imprint: ImprintSummary::default(),
+            hanging: Vec::new(),
         }
     }
 
@@ -168,6 +184,9 @@ impl Mesh {
 
     /// Per-vertex values: the area-weighted average of `patch_values` over the patches around
     /// each vertex (which never straddle surfaces or creases). A vertex with no patch gets 0.
+    /// A hanging vertex ([`Mesh::hanging`]) then takes the mean of its coarse edge's two ends,
+    /// in list order, so the values interpolate linearly along every coarse edge (no shading
+    /// crack at T-junctions).
     ///
     /// Generic over any value that is `K` numbers (`[f64; K]`, or a channel type such as the
     /// solvers' `Rgb` that converts to and from one).
@@ -176,7 +195,7 @@ impl Mesh {
         T: Copy + Into<[f64; K]> + From<[f64; K]>,
     {
         assert_eq!(patch_values.len(), self.patches.len());
-        (0..self.vertices.len() as u32)
+        let mut out: Vec<T> = (0..self.vertices.len() as u32)
             .map(|v| {
                 let mut acc = [0.0; K];
                 let mut w = 0.0;
@@ -195,7 +214,13 @@ impl Mesh {
                 }
                 T::from(acc)
             })
-            .collect()
+            .collect();
+        for h in &self.hanging {
+            let a: [f64; K] = out[h.a as usize].into();
+            let b: [f64; K] = out[h.b as usize].into();
+            out[h.vertex as usize] = T::from(std::array::from_fn(|k| 0.5 * (a[k] + b[k])));
+        }
+        out
     }
 
     /// The corner positions of patch `i`, in order (counter-clockwise from the front).

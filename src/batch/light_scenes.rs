@@ -460,6 +460,7 @@ impl LightScenes {
             energy,
             timings: base.timings,
             pane_coupling: base.pane_coupling,
+            hierarchy: None,
         };
         let base_calcs = &self.groups[0].calculations;
         let calculations = base_calcs

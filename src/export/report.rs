@@ -161,6 +161,9 @@ pub fn report_json(
     if let Some(c) = &solved.pane_coupling {
         report["pane_coupling"] = json!(c);
     }
+    if let Some(h) = &solved.hierarchy {
+        report["hierarchy"] = json!(h);
+    }
     if !scene.calculations.is_empty() && scene.calculations.len() == calculations.len() {
         report["calculations"] = crate::calc::output::calculations_json(
             &scene.calculations,

@@ -94,9 +94,11 @@ struct SolveArgs {
     max_edge: Option<f64>,
     #[command(flatten)]
     ff: FormFactorArgs,
-    /// Solver: gauss-seidel, jacobi, lu, shooting, krylov (see radiosity::solvers' module docs).
-    #[arg(long, default_value = "gauss-seidel")]
-    solver: SolverKind,
+    /// Solver: gauss-seidel, jacobi, lu, shooting, krylov (see radiosity::solvers' module docs);
+    /// default gauss-seidel, and jacobi with --formfactor hierarchical (it applies the links
+    /// without forming rows).
+    #[arg(long)]
+    solver: Option<SolverKind>,
     /// Stop at this true relative residual max_c ||E - (I - rho F) B|| / ||E|| (every solver;
     /// shooting stops on a rigorous bound of it).
     #[arg(long, default_value_t = 1e-6, allow_negative_numbers = true)]
@@ -160,13 +162,21 @@ struct SolveArgs {
 /// Form-factor method options shared by `solve` and `viewfactors`.
 #[derive(Args, Debug, Clone)]
 struct FormFactorArgs {
-    /// Form-factor method: montecarlo, hemicube or analytic (see radiosity::form_factor).
+    /// Form-factor method: montecarlo, hemicube, analytic (see radiosity::form_factor) or
+    /// hierarchical (element quadtrees and error-priced links, see radiosity::hierarchy).
     #[arg(
         long = "formfactor",
         visible_alias = "method",
-        default_value = "montecarlo"
+        default_value = "montecarlo",
+        value_parser = parse_form_factor
     )]
-    form_factor: FormFactorKind,
+    form_factor: FormFactorChoice,
+    /// Hierarchical: each link's irradiance error relative to its receiver's, in (0, 1).
+    #[arg(long, default_value_t = radiosity::hierarchy::DEFAULT_LINK_TOLERANCE)]
+    link_tolerance: f64,
+    /// Hierarchical: the smallest element area, scene units² (default: (diagonal / 256)²).
+    #[arg(long, allow_negative_numbers = true)]
+    min_area: Option<f64>,
     /// Monte Carlo rays per patch (standard error of each factor ~ N^-1/2).
     #[arg(long, default_value_t = 1024)]
     rays: usize,
@@ -205,6 +215,32 @@ struct FormFactorArgs {
     max_patches: usize,
 }
 
+impl SolveArgs {
+    /// `--solver`, else gauss-seidel (jacobi for the hierarchy, which has no stored rows).
+    fn solver(&self) -> SolverKind {
+        self.solver.unwrap_or(match self.ff.form_factor {
+            FormFactorChoice::Hierarchical => SolverKind::Jacobi,
+            FormFactorChoice::Rows(_) => SolverKind::GaussSeidel,
+        })
+    }
+}
+
+/// `--formfactor`: a method of rows, or the hierarchy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum FormFactorChoice {
+    Rows(FormFactorKind),
+    Hierarchical,
+}
+
+fn parse_form_factor(s: &str) -> Result<FormFactorChoice, String> {
+    if s.eq_ignore_ascii_case("hierarchical") {
+        return Ok(FormFactorChoice::Hierarchical);
+    }
+    s.parse()
+        .map(FormFactorChoice::Rows)
+        .map_err(|e: String| e.replace(" or analytic)", ", analytic or hierarchical)"))
+}
+
 /// `--matrix-precision`: `None` for auto.
 #[derive(Clone, Copy, Debug)]
 struct MatrixPrecision(Option<radiosity::solvers::Precision>);
@@ -227,14 +263,39 @@ impl FormFactorArgs {
         if self.visibility_samples == 0 {
             bail!("--visibility-samples must be at least 1");
         }
+        if !(self.link_tolerance > 0.0 && self.link_tolerance < 1.0) {
+            bail!(
+                "--link-tolerance must lie in (0, 1), got {}",
+                self.link_tolerance
+            );
+        }
+        if let Some(a) = self.min_area {
+            if !(a > 0.0 && a.is_finite()) {
+                bail!("--min-area must be a positive area in scene units², got {a}");
+            }
+        }
         Ok(FormFactorParams {
-            kind: self.form_factor,
+            kind: match self.form_factor {
+                FormFactorChoice::Rows(kind) => kind,
+                // The hierarchy reads the seed and visibility samples only.
+                FormFactorChoice::Hierarchical => FormFactorKind::Analytic,
+            },
             rays_per_patch: self.rays,
             seed: self.seed,
             hemicube_res: self.hemicube_res,
             visibility_samples: self.visibility_samples,
             exact_emitters: !self.pure_rays,
         })
+    }
+
+    /// The hierarchy's options when `--formfactor hierarchical`.
+    fn hierarchy(&self) -> Option<radiosity::hierarchy::HierarchyOptions> {
+        (self.form_factor == FormFactorChoice::Hierarchical).then_some(
+            radiosity::hierarchy::HierarchyOptions {
+                link_tolerance: self.link_tolerance,
+                min_area: self.min_area,
+            },
+        )
     }
 }
 
@@ -589,16 +650,17 @@ fn main() -> ExitCode {
 /// reached against the tolerance, the iterations against the cap), the solver's own notes
 /// (why it stopped), that the outputs hold this answer, and what to do.
 fn not_converged_message(args: &SolveArgs, solution: &radiosity::solvers::Solution) -> String {
+    let solver = args.solver();
     let iterative = matches!(
-        args.solver,
+        solver,
         SolverKind::Jacobi | SolverKind::GaussSeidel | SolverKind::Krylov
     );
     let at_cap = iterative && solution.iterations >= args.max_iterations;
     let mut text = format!(
         "not converged: {} stopped after {} {}{} at {} {:.3e}, above the tolerance {:.1e}",
-        args.solver,
+        solver,
         solution.iterations,
-        if args.solver == SolverKind::Shooting {
+        if solver == SolverKind::Shooting {
             "shots"
         } else {
             "iterations"
@@ -752,7 +814,7 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<Outcome> {
         max_patches: args.ff.max_patches,
         crease_angle_deg: args.crease_deg,
         form_factor: args.ff.params()?,
-        solver: args.solver,
+        solver: args.solver(),
         solver_options: SolverOptions {
             tolerance: args.tolerance,
             max_iterations: args.max_iterations,
@@ -772,6 +834,7 @@ fn run_solve(args: &SolveArgs, image: &ImageArgs) -> Result<Outcome> {
             grading_ratio: args.grading_ratio,
             ..meshing::ImprintOptions::default()
         }),
+        hierarchy: args.ff.hierarchy(),
     };
     if args.light_samples == 0 {
         bail!("--light-samples must be at least 1");
@@ -1131,6 +1194,12 @@ fn run_viewfactors(args: &ViewfactorArgs) -> Result<()> {
         export::check_destination(p)?;
     }
     let params = args.ff.params()?;
+    if args.ff.hierarchy().is_some() {
+        bail!(
+            "viewfactors needs rows of F and --formfactor hierarchical has links between \
+             elements, not rows between patches (use montecarlo, hemicube or analytic)"
+        );
+    }
     let options = SolveOptions {
         max_edge: args.max_edge,
         max_patches: args.ff.max_patches,
@@ -1475,6 +1544,35 @@ fn print_summary(
             ""
         },
     );
+    if let Some(h) = &solved.hierarchy {
+        if let Some(bound) = &h.stopped_by {
+            eprintln!(
+                "warning: hierarchical refinement stopped by {bound}: the solution is the best so \
+                 far, and its estimated error ({:.2e}) may exceed the link tolerance",
+                h.estimated_error
+            );
+        }
+        println!(
+            "hierarchy: {} input patches -> {} elements, {} leaves, {} links ({} at the start), \
+             {} refinement passes, link tolerance {}, min area {:.4e}; estimated error {:.2e} at \
+             leaf centroids; {} closed leaves (closure defect {:.2e}){}",
+            h.roots,
+            h.elements,
+            h.leaves,
+            h.links,
+            h.initial_links,
+            h.refinement_passes,
+            h.link_tolerance,
+            h.min_area,
+            h.estimated_error,
+            h.closed_leaves,
+            h.closure_defect,
+            h.stopped_by
+                .as_ref()
+                .map(|s| format!("; refinement stopped by {s}"))
+                .unwrap_or_default()
+        );
+    }
     if let Some(r) = &ff.reconciliation {
         let reciprocity = if r.deviation_after.is_nan() {
             String::new()

@@ -1,0 +1,229 @@
+//! Hierarchical radiosity (`--formfactor hierarchical`, issue 12) against independent truth:
+//! the closed uniform enclosure, the exact kernel of an area light at every exported vertex,
+//! determinism across thread counts, and the bad input the method refuses.
+
+use std::path::Path;
+
+use glam::DVec3;
+use radiosity::form_factor::analytic::point_to_polygon;
+use radiosity::hierarchy::HierarchyOptions;
+use radiosity::pipeline::{self, NoProgress, SolveOptions};
+use radiosity::solvers::{SolverKind, SolverOptions};
+
+use crate::common;
+
+fn hierarchical(max_edge: f64, tolerance: f64) -> SolveOptions {
+    SolveOptions {
+        max_edge: Some(max_edge),
+        solver: SolverKind::Jacobi,
+        solver_options: SolverOptions {
+            tolerance: 1e-12,
+            ..SolverOptions::default()
+        },
+        hierarchy: Some(HierarchyOptions {
+            link_tolerance: tolerance,
+            min_area: None,
+        }),
+        ..SolveOptions::default()
+    }
+}
+
+/// A 0.25-wide square light 0.4 above a black unit floor, nothing else: the irradiance at any
+/// floor point is `E k(x, light)`, the exact point-to-polygon kernel.
+const LIT_FLOOR: &str = r#"{"version": 1, "name": "lit_floor",
+  "materials": {"black": {"reflectance": [0, 0, 0]},
+                "light": {"reflectance": [0, 0, 0], "emission": [1, 1, 1]}},
+  "surfaces": [
+    {"name": "floor", "material": "black", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]},
+    {"name": "light", "material": "light",
+     "polygon": [[0.375,0.375,0.4],[0.375,0.625,0.4],[0.625,0.625,0.4],[0.625,0.375,0.4]]}
+  ]}"#;
+
+fn light() -> [DVec3; 4] {
+    [
+        DVec3::new(0.375, 0.375, 0.4),
+        DVec3::new(0.375, 0.625, 0.4),
+        DVec3::new(0.625, 0.625, 0.4),
+        DVec3::new(0.625, 0.375, 0.4),
+    ]
+}
+
+#[test]
+fn the_furnace_is_exact_through_the_hierarchy() {
+    // Every wall emits 1 with rho = (0.9, 0.5, 0): B = E / (1 - rho) = (10, 2, 1) everywhere.
+    let dir = common::tempdir();
+    let path = common::write(
+        dir.path(),
+        "cube.json",
+        &common::closed_cube_json([0.9, 0.5, 0.0], [1.0, 1.0, 1.0], 0.25),
+    );
+    let scene = common::load(&path);
+    let solved = common::solve(&scene, &hierarchical(0.25, 0.01));
+    let h = solved.hierarchy.as_ref().expect("a hierarchy summary");
+    assert_eq!(
+        h.closed_leaves, h.leaves,
+        "every row of a closed cube is closed"
+    );
+    let expected = [10.0, 2.0, 1.0];
+    for b in solved.radiosity.iter().chain(&solved.vertex_radiosity) {
+        for c in 0..3 {
+            assert!(
+                (b[c] / expected[c] - 1.0).abs() < 1e-9,
+                "B {b:?} against {expected:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn an_area_light_is_within_one_percent_at_every_vertex_from_coarse_to_fine() {
+    let scene = radiosity::scene::parse_json(LIT_FLOOR, Path::new("lit_floor.json"), None)
+        .expect("the scene parses");
+    let light = light();
+    // 16, 25, 64 and 100 emitter patches in the input mesh.
+    for edge in [0.0625, 0.05, 0.035, 0.025] {
+        let solved = common::solve(&scene, &hierarchical(edge, 0.01));
+        let floor = solved.mesh.surface_patches[0].clone();
+        let (mut worst_vertex, mut worst_leaf) = (0.0f64, 0.0f64);
+        for i in floor {
+            let p = &solved.mesh.patches[i as usize];
+            for &c in p.corners() {
+                let x = solved.mesh.vertices[c as usize];
+                let exact = point_to_polygon(x, DVec3::Z, &light);
+                worst_vertex =
+                    worst_vertex.max((solved.vertex_irradiance[c as usize][0] / exact - 1.0).abs());
+            }
+            let exact = point_to_polygon(p.centroid, DVec3::Z, &light);
+            worst_leaf = worst_leaf.max((solved.irradiance[i as usize][0] / exact - 1.0).abs());
+        }
+        assert!(
+            worst_vertex < 0.01,
+            "max edge {edge}: vertex error {worst_vertex}"
+        );
+        // A leaf holds its average, which its centroid's exact value matches to second order.
+        assert!(
+            worst_leaf < 0.015,
+            "max edge {edge}: leaf error {worst_leaf}"
+        );
+        let h = solved.hierarchy.as_ref().expect("a hierarchy summary");
+        assert!(h.leaves >= h.roots && h.links > 0);
+        assert!(
+            h.estimated_error <= 0.015,
+            "stated error {}",
+            h.estimated_error
+        );
+    }
+}
+
+#[test]
+fn the_hierarchy_is_the_same_bits_on_one_thread_and_two() {
+    let scene = radiosity::scene::parse_json(LIT_FLOOR, Path::new("lit_floor.json"), None)
+        .expect("the scene parses");
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a thread pool")
+            .install(|| common::solve(&scene, &hierarchical(0.0625, 0.01)))
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.radiosity, two.radiosity);
+    assert_eq!(one.vertex_irradiance, two.vertex_irradiance);
+    assert_eq!(one.hierarchy, two.hierarchy);
+}
+
+#[test]
+fn bad_hierarchy_options_and_glazing_are_refused_before_any_work() {
+    let dir = common::tempdir();
+    for (flag, value, says) in [
+        (
+            "--link-tolerance",
+            "0",
+            "--link-tolerance must lie in (0, 1)",
+        ),
+        (
+            "--link-tolerance",
+            "1",
+            "--link-tolerance must lie in (0, 1)",
+        ),
+        ("--min-area", "0", "--min-area must be a positive area"),
+        ("--min-area", "-2", "--min-area must be a positive area"),
+    ] {
+        let out = common::run_solve(dir.path(), &["--formfactor", "hierarchical", flag, value]);
+        assert!(!out.status.success(), "{flag} {value} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{flag} {value}: {err}");
+    }
+    let window = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/scenes/window_room.json");
+    let out = common::run_solve(
+        dir.path(),
+        &[window.to_str().unwrap(), "--formfactor", "hierarchical"],
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("is glazing"), "{err}");
+    let scene = common::load(&window);
+    assert!(matches!(
+        pipeline::solve_scene(&scene, &hierarchical(1.0, 0.01), &NoProgress),
+        Err(pipeline::PipelineError::Hierarchy(_))
+    ));
+    let out = common::run_cli(&[
+        "viewfactors",
+        window.to_str().unwrap(),
+        "--formfactor",
+        "hierarchical",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("viewfactors needs rows"));
+    // Nothing was written for the refused runs.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
+
+#[test]
+fn the_cli_writes_the_hierarchy_into_the_report() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "lit_floor.json", LIT_FLOOR);
+    let out_dir = dir.path().join("out");
+    let out = common::run_solve(
+        &out_dir,
+        &[
+            scene.to_str().unwrap(),
+            "--formfactor",
+            "hierarchical",
+            "--link-tolerance",
+            "0.02",
+            "--max-edge",
+            "0.0625",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("hierarchy:"), "{stdout}");
+    assert!(
+        stdout.contains("solver: jacobi"),
+        "the hierarchy's default solver: {stdout}"
+    );
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out_dir.join("lit_floor.report.json")).unwrap(),
+    )
+    .unwrap();
+    let h = &report["hierarchy"];
+    for key in [
+        "elements",
+        "leaves",
+        "links",
+        "refinement_passes",
+        "estimated_error",
+    ] {
+        assert!(h[key].is_number(), "hierarchy.{key} missing: {h}");
+    }
+    assert_eq!(report["form_factors"]["method"], "hierarchical");
+    assert_eq!(
+        h["leaves"], report["mesh"]["patches"],
+        "the leaves are the output mesh"
+    );
+}
