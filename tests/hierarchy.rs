@@ -227,3 +227,40 @@ fn the_cli_writes_the_hierarchy_into_the_report() {
         "the leaves are the output mesh"
     );
 }
+
+#[test]
+fn a_refinement_over_the_patch_budget_stops_with_a_warning_and_the_best_solution() {
+    let dir = common::tempdir();
+    let scene = common::write(dir.path(), "lit_floor.json", LIT_FLOOR);
+    let out_dir = dir.path().join("out");
+    // 272 input patches; refinement wants about a thousand leaves.
+    let out = common::run_solve(
+        &out_dir,
+        &[
+            scene.to_str().unwrap(),
+            "--formfactor",
+            "hierarchical",
+            "--max-edge",
+            "0.0625",
+            "--max-patches",
+            "400",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("warning: hierarchical refinement stopped by the patch budget of 400 leaves"),
+        "{err}"
+    );
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out_dir.join("lit_floor.report.json")).unwrap(),
+    )
+    .unwrap();
+    let leaves = report["hierarchy"]["leaves"].as_u64().unwrap();
+    assert!(leaves <= 400 && leaves > 272, "{leaves} leaves");
+    assert!(report["hierarchy"]["stopped_by"].is_string());
+}

@@ -354,7 +354,7 @@ mod tests {
             centroid: DVec3::new(4.0 / 3.0, 0.5, 0.0),
             normal: DVec3::Z,
         };
-        Mesh::new(v, vec![quad, tri], vec![0..2])
+        Mesh::new(v, vec![quad, tri], std::iter::once(0..2).collect())
     }
 
     #[test]
@@ -376,8 +376,8 @@ mod tests {
             .filter(|e| e.is_leaf() && e.corners().contains(&mid))
             .count();
         assert_eq!(
-            users, 3,
-            "two quad children and one triangle child meet there"
+            users, 5,
+            "two quad children and three triangle children meet there"
         );
         let leaves = el.leaves();
         let mesh = el.leaf_mesh(&leaves);

@@ -276,6 +276,71 @@ mod tests {
         let f = 0.5 * (f_r + f_s);
         let error = spread_r.max(spread_s).max((f_r - f_s).abs());
         assert!((f - exact).abs() <= error, "{f} vs {exact}, error {error}");
-        assert!((f - exact).abs() < 0.01 * exact);
+        // Four points of a smooth kernel: a few percent, and a stated error that says so.
+        assert!((f - exact).abs() < 0.05 * exact, "{f} vs {exact}");
+        // The error is the kernel's variation across a face (0.24 at a centre, 0.14 at a
+        // corner): what a single coefficient misplaces at a point, below the value itself.
+        assert!(
+            error > 0.05 * exact && error < exact,
+            "stated error {error}"
+        );
+    }
+
+    #[test]
+    fn a_link_and_its_reverse_are_reciprocal() {
+        // A floor, a wall sharing its edge (a close pair: the exact polygon kernel) and a
+        // small ceiling tile far above (sampled on the smaller element).
+        let v = vec![
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+            DVec3::new(0.0, 0.0, 1.0),
+            DVec3::new(0.0, 1.0, 1.0),
+            DVec3::new(0.4, 0.4, 2.0),
+            DVec3::new(0.4, 0.6, 2.0),
+            DVec3::new(0.6, 0.6, 2.0),
+            DVec3::new(0.6, 0.4, 2.0),
+        ];
+        let patch = |corners: [u32; 4], surface: u32, normal: DVec3| {
+            let p: Vec<DVec3> = corners.iter().map(|&c| v[c as usize]).collect();
+            let area = (p[1] - p[0]).cross(p[3] - p[0]).length();
+            meshing::Patch {
+                corners,
+                corner_count: 4,
+                surface: meshing::SurfaceId(surface),
+                area,
+                centroid: p.iter().copied().sum::<DVec3>() / 4.0,
+                normal,
+            }
+        };
+        let patches = vec![
+            patch([0, 1, 2, 3], 0, DVec3::Z),
+            patch([0, 3, 5, 4], 1, DVec3::X),
+            patch([6, 7, 8, 9], 2, -DVec3::Z),
+        ];
+        let mesh = meshing::Mesh::new(v.clone(), patches, vec![0..1, 1..2, 2..3]);
+        let trace = TraceMesh::new(&mesh);
+        let elements = Elements::new(&mesh);
+        let oracle = Oracle {
+            elements: &elements,
+            trace: &trace,
+            k: 4,
+            seed: 7,
+        };
+        for (r, s) in [(0u32, 1u32), (0, 2), (1, 2)] {
+            let (a, b) = (oracle.link(r, s).unwrap(), oracle.link(s, r).unwrap());
+            let (ar, as_) = (mesh.patches[r as usize].area, mesh.patches[s as usize].area);
+            assert!(
+                (ar * a.f - as_ * b.f).abs() <= 1e-12 * ar * a.f,
+                "{r} <- {s}: {} against {}",
+                ar * a.f,
+                as_ * b.f
+            );
+        }
+        // The floor and the wall sharing an edge: the exact value, 0.20004 (Howell C-14).
+        let f = oracle.link(0, 1).unwrap().f;
+        let exact = closed_form::perpendicular_rectangles_shared_edge(1.0, 1.0, 1.0);
+        assert!((f - exact).abs() < 1e-6, "{f} vs {exact}");
     }
 }

@@ -4,7 +4,7 @@
 //! element's radiosity is the area-weighted mean of its children's), gathers over every
 //! link (`G_R = sum_links F_RS B_S`), and pushes the gathered irradiance down (a leaf receives
 //! what every ancestor gathered), then scales each closed leaf's row to sum to one: O(elements
-//! + links) per product (the push-pull of Hanrahan, Salzman & Aupperle 1991). The same
+//! plus links) per product (the push-pull of Hanrahan, Salzman & Aupperle 1991). The same
 //! operator has rows on demand ([`LinkRows`]: leaf `i`'s row spreads each ancestor link's
 //! `F_RS` over the leaves of S in proportion to their areas, O(n) per row) for the solvers
 //! that need rows (Gauss-Seidel, LU, shooting).
@@ -115,8 +115,8 @@ impl LinkOperator {
             } else {
                 let c = r.first_child[e] as usize;
                 let mut acc = Rgb::ZERO;
-                for k in c..c + 4 {
-                    acc += b[k] * r.area[k];
+                for (bk, ak) in b[c..c + 4].iter().zip(&r.area[c..c + 4]) {
+                    acc += *bk * *ak;
                 }
                 b[e] = acc * (1.0 / r.area[e]);
             }
