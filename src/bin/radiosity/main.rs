@@ -25,6 +25,7 @@ use radiosity::solvers::{SolverKind, SolverOptions};
 mod batch;
 mod bench;
 mod bench_batch;
+mod bench_hierarchy;
 mod bench_stages;
 mod bench_sweep;
 mod signals;
@@ -342,6 +343,10 @@ struct BenchArgs {
     /// this machine's single-thread read bandwidth.
     #[arg(long)]
     sweeps: bool,
+    /// Only the hierarchy table: uniform Monte Carlo, uniform analytic and hierarchical
+    /// radiosity against the exact kernel of an area light, input meshes coarse to fine.
+    #[arg(long)]
+    hierarchy: bool,
 }
 
 #[derive(Args, Debug)]
@@ -618,6 +623,8 @@ fn main() -> ExitCode {
         } else if args.sweeps {
             bench_sweep::run(args.quick);
             Ok(())
+        } else if args.hierarchy {
+            bench_hierarchy::run(args.quick)
         } else {
             bench::run(args.quick)
         }),
