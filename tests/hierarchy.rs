@@ -264,3 +264,75 @@ fn a_refinement_over_the_patch_budget_stops_with_a_warning_and_the_best_solution
     assert!(leaves <= 400 && leaves > 272, "{leaves} leaves");
     assert!(report["hierarchy"]["stopped_by"].is_string());
 }
+
+/// A wall (reflectance 0.8) lit by a cosine point light aimed at it, and a black floor a metre
+/// away that the light does not reach: the floor's irradiance is the wall's reflected light
+/// alone, through configuration factors of a few percent.
+const LIT_WALL: &str = r#"{"version": 1, "name": "lit_wall",
+  "materials": {"black": {"reflectance": [0, 0, 0]}, "wall": {"reflectance": [0.8, 0.8, 0.8]}},
+  "surfaces": [
+    {"name": "floor", "material": "black", "polygon": [[1,0,0],[5,0,0],[5,4,0],[1,4,0]]},
+    {"name": "wall", "material": "wall", "polygon": [[0,0,0],[0,4,0],[0,4,2],[0,0,2]]}
+  ],
+  "lights": [{"position": [0.5, 2, 1], "intensity": [10, 10, 10],
+              "distribution": "cosine", "aim": [-1, 0, 0]}]}"#;
+
+#[test]
+fn reflected_light_from_a_point_lit_wall_is_within_two_percent_at_every_point_for_any_seed() {
+    let scene = radiosity::scene::parse_json(LIT_WALL, Path::new("lit_wall.json"), None)
+        .expect("the scene parses");
+    for seed in [1, 7] {
+        let mut options = SolveOptions {
+            solver: SolverKind::Jacobi,
+            hierarchy: Some(HierarchyOptions::default()),
+            ..SolveOptions::default()
+        };
+        options.form_factor.seed = seed;
+        let solved = common::solve(&scene, &options);
+        // Every floor vertex clear of the floor's edges, thinned to 16.
+        let mut points = Vec::new();
+        let mut ours = Vec::new();
+        let mut seen = std::collections::HashSet::new();
+        for i in solved.mesh.surface_patches[0].clone() {
+            for &c in solved.mesh.patches[i as usize].corners() {
+                let x = solved.mesh.vertices[c as usize];
+                let inside = x.x > 1.01 && x.x < 4.99 && x.y > 0.01 && x.y < 3.99;
+                if inside && seen.insert(c) {
+                    points.push((x, DVec3::Z));
+                    ours.push(solved.vertex_irradiance[c as usize][0]);
+                }
+            }
+        }
+        let step = (points.len() / 16).max(1);
+        let points: Vec<_> = points.into_iter().step_by(step).take(16).collect();
+        let ours: Vec<f64> = ours.into_iter().step_by(step).take(16).collect();
+        let trace = radiosity::trace::TraceMesh::new(&solved.mesh);
+        let deltas: Vec<_> = radiosity::light::sources(&scene, &solved.mesh, &solved.emission)
+            .into_iter()
+            .filter(|s| !matches!(s, radiosity::light::Light::Emitters(_)))
+            .collect();
+        let reference = radiosity::reference::point_irradiance_reference_lit(
+            &solved.mesh,
+            &solved.reflectance,
+            &solved.emission,
+            &deltas,
+            &trace,
+            &points,
+            3_000_000,
+            9,
+            &|_| {},
+        )
+        .expect("the reference runs");
+        for ((p, o), (r, se)) in points.iter().zip(&ours).zip(&reference) {
+            // The reference's own standard error (about 0.3%) widens the bound by 3 sigma.
+            let bound = 0.02 * r[0] + 3.0 * se[0];
+            assert!(
+                (o - r[0]).abs() < bound,
+                "seed {seed}, floor point {:?}: {o} against the path tracer's {} +- {}",
+                p.0,
+                r[0],
+                se[0]
+            );
+        }
+    }
+}

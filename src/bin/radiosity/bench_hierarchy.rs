@@ -40,7 +40,9 @@ pub fn run(quick: bool) -> Result<()> {
         DVec3::new(0.625, 0.625, 0.4),
         DVec3::new(0.625, 0.375, 0.4),
     ];
-    println!("## Speed against error: an area light over a black floor (exact kernel at every vertex)\n");
+    println!(
+        "## Speed against error: an area light over a black floor (exact kernel at every vertex)\n"
+    );
     println!(
         "| input max edge | emitter patches | method | unknowns | links | time (s) | max vertex error | RMS vertex error | note |"
     );
