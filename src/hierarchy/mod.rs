@@ -17,6 +17,7 @@
 //! Greenberg 1994; Sillion 1995), which removes that term, is not built.
 
 pub mod element;
+pub mod gather;
 pub mod link;
 pub mod operator;
 pub mod refine;
@@ -183,7 +184,9 @@ pub fn solve_scene(
     let mut system;
     loop {
         system = leaf_system(scene, &elements, &links, &closed, roots.max_edge, options)?;
-        let settled = passes.last().is_some_and(|p: &PassRecord| p.refined == 0);
+        let settled = passes
+            .last()
+            .is_some_and(|p: &PassRecord| p.refined == 0 && p.mesh_splits == 0);
         if settled || passes.len() >= MAX_PASSES || stopped_by.is_some() {
             break;
         }
@@ -196,7 +199,7 @@ pub fn solve_scene(
         );
         let (b, h) = pass_solution(&system, options)?;
         let (mut b, mut h) = (system.operator.pull(&b), system.operator.pull(&h));
-        let (next, record) = refine::refine_pass(
+        let (next, mut record) = refine::refine_pass(
             &mut elements,
             links,
             &mut b,
@@ -205,12 +208,20 @@ pub fn solve_scene(
             &trace,
             ray_grid,
         );
+        if record.refined == 0 {
+            // The links are settled for this radiosity: refine the output mesh where its
+            // values interpolate badly.
+            let gather = gather::Gather::new(&elements, &next, &trace, ray_grid);
+            let splits = output_splits(&gather, &system, &b, bounds.tolerance);
+            record.mesh_splits = split_leaves(&mut elements, &system, splits, &bounds);
+            record.leaves += 3 * record.mesh_splits;
+        }
         progress.end();
         links = next;
         stopped_by = record.stopped_by.clone();
         passes.push(record);
     }
-    if stopped_by.is_none() && passes.last().is_some_and(|p| p.refined > 0) {
+    if stopped_by.is_none() && passes.last().is_some_and(|p| p.refined + p.mesh_splits > 0) {
         stopped_by = Some(format!("the pass limit of {MAX_PASSES}"));
     }
     timings.form_factors = t.elapsed().as_secs_f64();
@@ -247,7 +258,10 @@ pub fn solve_scene(
         leaves: system.leaves.order.len(),
         links: links.len(),
         initial_links: initial,
-        refinement_passes: passes.iter().filter(|p| p.refined > 0).count(),
+        refinement_passes: passes
+            .iter()
+            .filter(|p| p.refined + p.mesh_splits > 0)
+            .count(),
         passes,
         link_tolerance: hierarchy.link_tolerance,
         min_area,
@@ -256,12 +270,10 @@ pub fn solve_scene(
         closure_defect: system.closure_defect,
         stopped_by,
     };
-    let vertex_gather = vertex_irradiance(
-        &elements,
+    let vertex_gather = gather::Gather::new(&elements, &links, &trace, ray_grid).vertices(
         &system.leaves,
-        &links,
-        &b_el,
         &system.meshed.mesh,
+        &b_el,
     );
     let LeafSystem { meshed, shot, .. } = system;
     let mut solved = pipeline::assemble(meshed, post, shot, solution, solver.name());
@@ -454,72 +466,41 @@ fn check_solver_budget(system: &LeafSystem, options: &SolveOptions) -> Result<()
     Ok(())
 }
 
-/// Per mesh vertex: the irradiance the links deliver at the vertex itself, `sum B_S V_RS
-/// k(x, S)` over the links of each leaf around it and its ancestors, with the exact point
-/// kernel at `x` (as the limit from inside each leaf around it, averaged over those leaves,
-/// whose chains each cover every source), hanging
-/// midpoints interpolated along their coarse edges; the first shot is not included.
-fn vertex_irradiance(
-    elements: &Elements,
-    leaves: &Leaves,
-    links: &[Link],
+/// The leaves of `system` whose exported values interpolate badly
+/// ([`gather::Gather::mesh_splits`], with `b` per element).
+fn output_splits(
+    gather: &gather::Gather<'_>,
+    system: &LeafSystem,
     b: &[Rgb],
-    mesh: &meshing::Mesh,
-) -> Vec<Rgb> {
-    let m = elements.len();
-    let mut offsets = vec![0u32; m + 1];
-    for l in links {
-        offsets[l.receiver as usize + 1] += 1;
-    }
-    for e in 0..m {
-        offsets[e + 1] += offsets[e];
-    }
-    let mut fill = offsets.clone();
-    let mut by_receiver = vec![0u32; links.len()];
-    for (k, l) in links.iter().enumerate() {
-        by_receiver[fill[l.receiver as usize] as usize] = k as u32;
-        fill[l.receiver as usize] += 1;
-    }
-    let mut values: Vec<Rgb> = (0..mesh.vertices.len() as u32)
-        .into_par_iter()
-        .map(|v| {
-            let x = mesh.vertices[v as usize];
-            let around = mesh.patches_around(v);
-            let mut acc = Rgb::ZERO;
-            for &p in around {
-                let mut e = leaves.order[p as usize];
-                let (n, c) = (
-                    elements.elements[e as usize].normal,
-                    elements.elements[e as usize].centroid,
-                );
-                // The limit from inside the leaf: a vertex on an edge shared with another
-                // surface sees it edge-on, where the kernel jumps (1e-7 of the way in).
-                let x = x + (c - x) * 1e-7;
-                while e != element::NONE {
-                    let (lo, hi) = (
-                        offsets[e as usize] as usize,
-                        offsets[e as usize + 1] as usize,
-                    );
-                    for &k in &by_receiver[lo..hi] {
-                        let l = &links[k as usize];
-                        let (poly, count) = elements.polygon(l.source);
-                        let f =
-                            crate::form_factor::analytic::point_to_polygon(x, n, &poly[..count]);
-                        acc += b[l.source as usize] * (f * l.visibility);
-                    }
-                    e = elements.elements[e as usize].parent;
-                }
-            }
-            acc * (1.0 / around.len().max(1) as f64)
-        })
-        .collect();
-    for h in &mesh.hanging {
-        values[h.vertex as usize] = (values[h.a as usize] + values[h.b as usize]) * 0.5;
-    }
-    values
+    tolerance: f64,
+) -> Vec<u32> {
+    let vertex = gather.vertices(&system.leaves, &system.meshed.mesh, b);
+    gather.mesh_splits(&system.leaves, &system.meshed.mesh, &vertex, b, tolerance)
 }
 
-/// The solved per-vertex values from the links' point gather `gather` ([`vertex_irradiance`]):
+/// Splits `splits` within the area and leaf bounds; returns how many were split.
+fn split_leaves(
+    elements: &mut Elements,
+    system: &LeafSystem,
+    splits: Vec<u32>,
+    bounds: &Bounds,
+) -> usize {
+    let mut leaves = system.leaves.order.len();
+    let mut done = 0;
+    for leaf in splits {
+        if elements.elements[leaf as usize].area / 4.0 < bounds.min_area
+            || leaves + 3 > bounds.max_leaves
+        {
+            continue;
+        }
+        elements.split(leaf);
+        leaves += 3;
+        done += 1;
+    }
+    done
+}
+
+/// The solved per-vertex values from the links' point gather `gather` ([`gather::Gather`]):
 /// `H_v = gather_v + H_pt` (the first shot averaged to vertices as patch values are) and
 /// `B_v = E + rho H_v` with the material of the vertex's surface.
 fn at_vertices(solved: &mut Solved, gather: &[Rgb]) {

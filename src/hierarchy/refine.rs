@@ -44,8 +44,11 @@ pub struct PassRecord {
     pub links: usize,
     /// Leaves at the pass's end.
     pub leaves: usize,
-    /// Elements split.
+    /// Elements split for links.
     pub splits: usize,
+    /// Leaves split for the output mesh (their exported values interpolated badly), after the
+    /// links settled.
+    pub mesh_splits: usize,
     /// Which bound stopped the pass early, if one did.
     pub stopped_by: Option<String>,
 }

@@ -30,8 +30,116 @@ pub const LIT_FLOOR: &str = r#"{"version": 1, "name": "lit_floor",
      "polygon": [[0.375,0.375,0.4],[0.375,0.625,0.4],[0.625,0.625,0.4],[0.625,0.375,0.4]]}
   ]}"#;
 
-/// The table; `quick` leaves out the 400-emitter-patch mesh.
+/// Both tables; `quick` leaves out the 400-emitter-patch mesh and the finer settings.
 pub fn run(quick: bool) -> Result<()> {
+    area_light(quick)?;
+    cornell(quick)
+}
+
+/// The Cornell box floor: the exported per-vertex irradiance, interpolated as a Gouraud viewer
+/// does at the 121 points of `data/reference/cornell_floor_points.json` (the path tracer at
+/// 2^21 walks per point: 97 clear of the blocks, 24 within 2-25 mm of them), luminance.
+fn cornell(quick: bool) -> Result<()> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/reference/cornell_floor_points.json");
+    let reference: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+    let clear = reference["clear"].as_u64().unwrap_or(0) as usize;
+    let points: Vec<([f64; 2], f64)> = reference["points"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|p| {
+                    let xz = [p[0][0].as_f64().unwrap_or(0.0), p[0][1].as_f64().unwrap_or(0.0)];
+                    let h = radiosity::solvers::Rgb::from([
+                        p[1][0].as_f64().unwrap_or(0.0),
+                        p[1][1].as_f64().unwrap_or(0.0),
+                        p[1][2].as_f64().unwrap_or(0.0),
+                    ]);
+                    (xz, h.luminance())
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let scene = radiosity::scene::cornell_box();
+    let floor = scene
+        .surfaces
+        .iter()
+        .position(|s| s.name == "floor")
+        .ok_or_else(|| anyhow::anyhow!("the Cornell box has no floor"))?;
+    println!("\n## The Cornell box floor: exported per-vertex irradiance against the path tracer\n");
+    println!(
+        "{clear} clear points and {} near points (2-25 mm from the blocks); luminance; the reference's standard error is below 0.1%.\n",
+        points.len() - clear
+    );
+    println!("| method | setting | unknowns | links | time (s) | RMS clear | max clear | RMS near | max near |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    let mut settings: Vec<(&str, String, SolveOptions)> = vec![(
+        "montecarlo",
+        "default (the main job)".to_string(),
+        SolveOptions::default(),
+    )];
+    let tolerances: &[f64] = if quick { &[0.05] } else { &[0.05, 0.02, 0.01] };
+    for &t in tolerances {
+        settings.push((
+            "hierarchical",
+            format!("--link-tolerance {t}"),
+            SolveOptions {
+                solver: SolverKind::Jacobi,
+                hierarchy: Some(HierarchyOptions {
+                    link_tolerance: t,
+                    min_area: None,
+                }),
+                ..SolveOptions::default()
+            },
+        ));
+    }
+    if !quick {
+        settings.push((
+            "montecarlo",
+            "--max-edge 13 --sparse-threshold 0".to_string(),
+            SolveOptions {
+                max_edge: Some(13.0),
+                sparse_threshold: Some(0.0),
+                ..SolveOptions::default()
+            },
+        ));
+    }
+    for (method, setting, options) in settings {
+        let t = Instant::now();
+        let solved = pipeline::solve_scene(&scene, &options, &NoProgress)?;
+        let seconds = t.elapsed().as_secs_f64();
+        let errors: Vec<f64> = points
+            .iter()
+            .map(|(xz, truth)| {
+                let p = DVec3::new(xz[0], 0.0, xz[1]);
+                let value = solved.mesh.locate(floor, p, 1e-6).map_or(f64::NAN, |(_, tri, w)| {
+                    (0..3)
+                        .map(|k| w[k] * solved.vertex_irradiance[tri[k] as usize].luminance())
+                        .sum::<f64>()
+                });
+                value / truth - 1.0
+            })
+            .collect();
+        let stats = |e: &[f64]| {
+            let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len().max(1) as f64).sqrt();
+            let max = e.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            (100.0 * rms, 100.0 * max)
+        };
+        let (rc, mc) = stats(&errors[..clear]);
+        let (rn, mn) = stats(&errors[clear..]);
+        let (unknowns, links) = match &solved.hierarchy {
+            Some(h) => (h.leaves, h.links.to_string()),
+            None => (solved.mesh.patches.len(), "—".to_string()),
+        };
+        println!(
+            "| {method} | {setting} | {unknowns} | {links} | {seconds:.1} | {rc:.2}% | {mc:.2}% | {rn:.2}% | {mn:.2}% |"
+        );
+    }
+    Ok(())
+}
+
+/// The area light over a black floor.
+fn area_light(quick: bool) -> Result<()> {
     let scene =
         radiosity::scene::parse_json(LIT_FLOOR, std::path::Path::new("lit_floor.json"), None)?;
     let light = [
