@@ -49,7 +49,10 @@ fn cornell(quick: bool) -> Result<()> {
         .map(|a| {
             a.iter()
                 .map(|p| {
-                    let xz = [p[0][0].as_f64().unwrap_or(0.0), p[0][1].as_f64().unwrap_or(0.0)];
+                    let xz = [
+                        p[0][0].as_f64().unwrap_or(0.0),
+                        p[0][1].as_f64().unwrap_or(0.0),
+                    ];
                     let h = radiosity::solvers::Rgb::from([
                         p[1][0].as_f64().unwrap_or(0.0),
                         p[1][1].as_f64().unwrap_or(0.0),
@@ -66,12 +69,14 @@ fn cornell(quick: bool) -> Result<()> {
         .iter()
         .position(|s| s.name == "floor")
         .ok_or_else(|| anyhow::anyhow!("the Cornell box has no floor"))?;
-    println!("\n## The Cornell box floor: exported per-vertex irradiance against the path tracer\n");
+    println!(
+        "\n## The Cornell box floor: exported per-vertex irradiance against the path tracer\n"
+    );
     println!(
         "{clear} clear points and {} near points (2-25 mm from the blocks); luminance; the reference's standard error is below 0.1%.\n",
         points.len() - clear
     );
-    println!("| method | setting | unknowns | links | time (s) | RMS clear | max clear | RMS near | max near |");
+    println!("| method | setting | unknowns | links | time (s) | RMS clear | max clear (at x, z) | RMS near | max near |");
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
     let mut settings: Vec<(&str, String, SolveOptions)> = vec![(
         "montecarlo",
@@ -112,11 +117,14 @@ fn cornell(quick: bool) -> Result<()> {
             .iter()
             .map(|(xz, truth)| {
                 let p = DVec3::new(xz[0], 0.0, xz[1]);
-                let value = solved.mesh.locate(floor, p, 1e-6).map_or(f64::NAN, |(_, tri, w)| {
-                    (0..3)
-                        .map(|k| w[k] * solved.vertex_irradiance[tri[k] as usize].luminance())
-                        .sum::<f64>()
-                });
+                let value = solved
+                    .mesh
+                    .locate(floor, p, 1e-6)
+                    .map_or(f64::NAN, |(_, tri, w)| {
+                        (0..3)
+                            .map(|k| w[k] * solved.vertex_irradiance[tri[k] as usize].luminance())
+                            .sum::<f64>()
+                    });
                 value / truth - 1.0
             })
             .collect();
@@ -126,13 +134,17 @@ fn cornell(quick: bool) -> Result<()> {
             (100.0 * rms, 100.0 * max)
         };
         let (rc, mc) = stats(&errors[..clear]);
+        let at = (0..clear)
+            .max_by(|&a, &b| errors[a].abs().total_cmp(&errors[b].abs()))
+            .map_or([0.0; 2], |k| points[k].0);
         let (rn, mn) = stats(&errors[clear..]);
         let (unknowns, links) = match &solved.hierarchy {
             Some(h) => (h.leaves, h.links.to_string()),
             None => (solved.mesh.patches.len(), "—".to_string()),
         };
         println!(
-            "| {method} | {setting} | {unknowns} | {links} | {seconds:.1} | {rc:.2}% | {mc:.2}% | {rn:.2}% | {mn:.2}% |"
+            "| {method} | {setting} | {unknowns} | {links} | {seconds:.1} | {rc:.2}% | {mc:.2}% ({}, {}) | {rn:.2}% | {mn:.2}% |",
+            at[0], at[1]
         );
     }
     Ok(())
