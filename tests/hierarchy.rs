@@ -28,16 +28,14 @@ fn hierarchical(max_edge: f64, tolerance: f64) -> SolveOptions {
     }
 }
 
-/// A 0.25-wide square light 0.4 above a black unit floor, nothing else: the irradiance at any
-/// floor point is `E k(x, light)`, the exact point-to-polygon kernel.
-const LIT_FLOOR: &str = r#"{"version": 1, "name": "lit_floor",
-  "materials": {"black": {"reflectance": [0, 0, 0]},
-                "light": {"reflectance": [0, 0, 0], "emission": [1, 1, 1]}},
-  "surfaces": [
-    {"name": "floor", "material": "black", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]},
-    {"name": "light", "material": "light",
-     "polygon": [[0.375,0.375,0.4],[0.375,0.625,0.4],[0.625,0.625,0.4],[0.625,0.375,0.4]]}
-  ]}"#;
+/// `data/scenes/lit_floor.json`: a 0.25-wide square light 0.4 above a black unit floor,
+/// nothing else: the irradiance at any floor point is `E k(x, light)`, the exact
+/// point-to-polygon kernel.
+fn scene_path(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/scenes")
+        .join(name)
+}
 
 fn light() -> [DVec3; 4] {
     [
@@ -77,8 +75,7 @@ fn the_furnace_is_exact_through_the_hierarchy() {
 
 #[test]
 fn an_area_light_is_within_one_percent_at_every_vertex_from_coarse_to_fine() {
-    let scene = radiosity::scene::parse_json(LIT_FLOOR, Path::new("lit_floor.json"), None)
-        .expect("the scene parses");
+    let scene = common::load(&scene_path("lit_floor.json"));
     let light = light();
     // 16, 25, 64 and 100 emitter patches in the input mesh.
     for edge in [0.0625, 0.05, 0.035, 0.025] {
@@ -117,8 +114,7 @@ fn an_area_light_is_within_one_percent_at_every_vertex_from_coarse_to_fine() {
 
 #[test]
 fn the_hierarchy_is_the_same_bits_on_one_thread_and_two() {
-    let scene = radiosity::scene::parse_json(LIT_FLOOR, Path::new("lit_floor.json"), None)
-        .expect("the scene parses");
+    let scene = common::load(&scene_path("lit_floor.json"));
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -182,7 +178,7 @@ fn bad_hierarchy_options_and_glazing_are_refused_before_any_work() {
 #[test]
 fn the_cli_writes_the_hierarchy_into_the_report() {
     let dir = common::tempdir();
-    let scene = common::write(dir.path(), "lit_floor.json", LIT_FLOOR);
+    let scene = scene_path("lit_floor.json");
     let out_dir = dir.path().join("out");
     let out = common::run_solve(
         &out_dir,
@@ -231,7 +227,7 @@ fn the_cli_writes_the_hierarchy_into_the_report() {
 #[test]
 fn a_refinement_over_the_patch_budget_stops_with_a_warning_and_the_best_solution() {
     let dir = common::tempdir();
-    let scene = common::write(dir.path(), "lit_floor.json", LIT_FLOOR);
+    let scene = scene_path("lit_floor.json");
     let out_dir = dir.path().join("out");
     // 272 input patches; refinement wants about a thousand leaves.
     let out = common::run_solve(
@@ -265,22 +261,13 @@ fn a_refinement_over_the_patch_budget_stops_with_a_warning_and_the_best_solution
     assert!(report["hierarchy"]["stopped_by"].is_string());
 }
 
-/// A wall (reflectance 0.8) lit by a cosine point light aimed at it, and a black floor a metre
-/// away that the light does not reach: the floor's irradiance is the wall's reflected light
-/// alone, through configuration factors of a few percent.
-const LIT_WALL: &str = r#"{"version": 1, "name": "lit_wall",
-  "materials": {"black": {"reflectance": [0, 0, 0]}, "wall": {"reflectance": [0.8, 0.8, 0.8]}},
-  "surfaces": [
-    {"name": "floor", "material": "black", "polygon": [[1,0,0],[5,0,0],[5,4,0],[1,4,0]]},
-    {"name": "wall", "material": "wall", "polygon": [[0,0,0],[0,4,0],[0,4,2],[0,0,2]]}
-  ],
-  "lights": [{"position": [0.5, 2, 1], "intensity": [10, 10, 10],
-              "distribution": "cosine", "aim": [-1, 0, 0]}]}"#;
-
 #[test]
 fn reflected_light_from_a_point_lit_wall_is_within_two_percent_at_every_point_for_any_seed() {
-    let scene = radiosity::scene::parse_json(LIT_WALL, Path::new("lit_wall.json"), None)
-        .expect("the scene parses");
+    // `data/scenes/lit_wall.json`: a wall (reflectance 0.8) lit by a cosine point light aimed
+    // at it, and a black floor a metre away that the light does not reach: the floor's
+    // irradiance is the wall's reflected light alone, through configuration factors of a few
+    // percent.
+    let scene = common::load(&scene_path("lit_wall.json"));
     for seed in [1, 7] {
         let mut options = SolveOptions {
             solver: SolverKind::Jacobi,

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use solvers::Rgb;
 
 use super::element::{Elements, Leaves, NONE};
-use super::link::Link;
+use super::link::{ByReceiver, Link};
 use crate::form_factor::analytic::point_to_polygon;
 use crate::sampling::{PatchSampler, Pcg32};
 use crate::trace::TraceMesh;
@@ -23,8 +23,7 @@ pub struct Gather<'a> {
     /// Shadow rays from a point to a partly visible source: `k x k`, seeded by `seed`.
     k: usize,
     seed: u64,
-    offsets: Vec<u32>,
-    by_receiver: Vec<u32>,
+    grouped: ByReceiver,
 }
 
 impl<'a> Gather<'a> {
@@ -34,28 +33,14 @@ impl<'a> Gather<'a> {
         trace: &'a TraceMesh,
         (k, seed): (usize, u64),
     ) -> Gather<'a> {
-        let m = elements.len();
-        let mut offsets = vec![0u32; m + 1];
-        for l in links {
-            offsets[l.receiver as usize + 1] += 1;
-        }
-        for e in 0..m {
-            offsets[e + 1] += offsets[e];
-        }
-        let mut fill = offsets.clone();
-        let mut by_receiver = vec![0u32; links.len()];
-        for (k, l) in links.iter().enumerate() {
-            by_receiver[fill[l.receiver as usize] as usize] = k as u32;
-            fill[l.receiver as usize] += 1;
-        }
+        let grouped = ByReceiver::new(elements.len(), links);
         Gather {
             elements,
             links,
             trace,
             k: k.max(1),
             seed,
-            offsets,
-            by_receiver,
+            grouped,
         }
     }
 
@@ -68,11 +53,7 @@ impl<'a> Gather<'a> {
         let mut acc = Rgb::ZERO;
         let mut e = leaf;
         while e != NONE {
-            let (lo, hi) = (
-                self.offsets[e as usize] as usize,
-                self.offsets[e as usize + 1] as usize,
-            );
-            for &k in &self.by_receiver[lo..hi] {
+            for &k in self.grouped.of(e) {
                 let l = &self.links[k as usize];
                 let (poly, count) = self.elements.polygon(l.source);
                 let f = point_to_polygon(x, n, &poly[..count]);

@@ -24,6 +24,39 @@ use crate::form_factor::analytic::{point_to_polygon, polygon_to_polygon};
 use crate::sampling::{PatchSampler, Pcg32};
 use crate::trace::TraceMesh;
 
+/// Links grouped by receiver element: `links[order[k]]` for `k` in
+/// `offsets[e]..offsets[e + 1]` are the links element `e` gathers over, in their order in
+/// `links`.
+pub struct ByReceiver {
+    pub offsets: Vec<u32>,
+    pub order: Vec<u32>,
+}
+
+impl ByReceiver {
+    /// Groups `links` over `elements` receivers (a counting sort).
+    pub fn new(elements: usize, links: &[Link]) -> ByReceiver {
+        let mut offsets = vec![0u32; elements + 1];
+        for l in links {
+            offsets[l.receiver as usize + 1] += 1;
+        }
+        for e in 0..elements {
+            offsets[e + 1] += offsets[e];
+        }
+        let mut fill = offsets.clone();
+        let mut order = vec![0u32; links.len()];
+        for (k, l) in links.iter().enumerate() {
+            order[fill[l.receiver as usize] as usize] = k as u32;
+            fill[l.receiver as usize] += 1;
+        }
+        ByReceiver { offsets, order }
+    }
+
+    /// The indices (into the grouped links) of the links element `e` gathers over.
+    pub fn of(&self, e: u32) -> &[u32] {
+        &self.order[self.offsets[e as usize] as usize..self.offsets[e as usize + 1] as usize]
+    }
+}
+
 /// Which element of a link the oracle would split to lower its error.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {

@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use solvers::{FormFactorOperator, FormFactorRows, Rgb};
 
 use super::element::{Elements, Leaves, NONE};
-use super::link::Link;
+use super::link::{ByReceiver, Link};
 
 /// Links grouped by receiver, and the tree structure that pull and push walk.
 pub struct LinkRows {
@@ -40,22 +40,14 @@ impl LinkOperator {
     /// The operator of `links` over the leaves of `elements`, every row unscaled.
     pub fn new(elements: &Elements, leaves: &Leaves, links: &[Link]) -> LinkOperator {
         let m = elements.len();
-        let mut offsets = vec![0u32; m + 1];
-        for l in links {
-            offsets[l.receiver as usize + 1] += 1;
-        }
-        for e in 0..m {
-            offsets[e + 1] += offsets[e];
-        }
-        let mut fill = offsets.clone();
-        let mut sources = vec![0u32; links.len()];
-        let mut f = vec![0.0; links.len()];
-        for l in links {
-            let at = fill[l.receiver as usize] as usize;
-            sources[at] = l.source;
-            f[at] = l.f;
-            fill[l.receiver as usize] += 1;
-        }
+        let grouped = ByReceiver::new(m, links);
+        let offsets = grouped.offsets.clone();
+        let mut sources: Vec<u32> = grouped
+            .order
+            .iter()
+            .map(|&k| links[k as usize].source)
+            .collect();
+        let mut f: Vec<f64> = grouped.order.iter().map(|&k| links[k as usize].f).collect();
         // Each receiver's links in source order: products independent of the link order.
         for e in 0..m {
             let (a, b) = (offsets[e] as usize, offsets[e + 1] as usize);

@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use solvers::Rgb;
 
 use super::element::Elements;
-use super::link::{Link, Oracle, Side};
+use super::link::{ByReceiver, Link, Oracle, Side};
 use crate::form_factor::analytic::point_to_polygon;
 use crate::trace::TraceMesh;
 
@@ -193,19 +193,7 @@ pub fn check_leaves(
 ) -> LeafCheck {
     use std::sync::atomic::{AtomicBool, Ordering};
     let m = elements.len();
-    let mut offsets = vec![0u32; m + 1];
-    for l in links {
-        offsets[l.receiver as usize + 1] += 1;
-    }
-    for e in 0..m {
-        offsets[e + 1] += offsets[e];
-    }
-    let mut fill = offsets.clone();
-    let mut by_receiver = vec![0u32; links.len()];
-    for (k, l) in links.iter().enumerate() {
-        by_receiver[fill[l.receiver as usize] as usize] = k as u32;
-        fill[l.receiver as usize] += 1;
-    }
+    let grouped = ByReceiver::new(m, links);
     let mut stale = dirty.to_vec();
     for e in 0..m {
         let p = elements.elements[e].parent;
@@ -225,9 +213,7 @@ pub fn check_leaves(
             let mut e = leaf;
             let mut own = true;
             while e != super::element::NONE {
-                for &k in
-                    &by_receiver[offsets[e as usize] as usize..offsets[e as usize + 1] as usize]
-                {
+                for &k in grouped.of(e) {
                     let l = &links[k as usize];
                     let (poly, count) = elements.polygon(l.source);
                     let at_point = point_to_polygon(x, n, &poly[..count]) * l.visibility;

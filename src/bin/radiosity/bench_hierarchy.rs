@@ -1,7 +1,7 @@
 //! `bench --hierarchy`: speed against error of the uniform methods and the hierarchy on a case
 //! with exact truth.
 //!
-//! A 0.25-wide square light 0.4 above a black unit floor, nothing else: the irradiance at a
+//! `data/scenes/lit_floor.json`: a 0.25-wide square light 0.4 above a black unit floor, nothing else: the irradiance at a
 //! floor point `x` is `E k(x, light)` with `k` the exact point-to-polygon kernel. The input
 //! mesh goes from coarse to fine (16 to 400 emitter patches); each method's exported
 //! per-vertex irradiance on the floor is compared with the kernel at the vertex. Uniform
@@ -19,16 +19,6 @@ use radiosity::form_factor::{FormFactorKind, FormFactorParams};
 use radiosity::hierarchy::HierarchyOptions;
 use radiosity::pipeline::{self, NoProgress, SolveOptions};
 use radiosity::solvers::SolverKind;
-
-/// The lit floor (also in `tests/hierarchy.rs`).
-pub const LIT_FLOOR: &str = r#"{"version": 1, "name": "lit_floor",
-  "materials": {"black": {"reflectance": [0, 0, 0]},
-                "light": {"reflectance": [0, 0, 0], "emission": [1, 1, 1]}},
-  "surfaces": [
-    {"name": "floor", "material": "black", "polygon": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]]},
-    {"name": "light", "material": "light",
-     "polygon": [[0.375,0.375,0.4],[0.375,0.625,0.4],[0.625,0.625,0.4],[0.625,0.375,0.4]]}
-  ]}"#;
 
 /// Both tables; `quick` leaves out the 400-emitter-patch mesh and the finer settings.
 pub fn run(quick: bool) -> Result<()> {
@@ -152,8 +142,9 @@ fn cornell(quick: bool) -> Result<()> {
 
 /// The area light over a black floor.
 fn area_light(quick: bool) -> Result<()> {
-    let scene =
-        radiosity::scene::parse_json(LIT_FLOOR, std::path::Path::new("lit_floor.json"), None)?;
+    let scene = radiosity::scene::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/scenes/lit_floor.json"),
+    )?;
     let light = [
         DVec3::new(0.375, 0.375, 0.4),
         DVec3::new(0.375, 0.625, 0.4),
