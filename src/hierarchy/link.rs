@@ -3,17 +3,19 @@
 //! A link `R <- S` says that receiver element R gathers `F_RS B_S` from source element S
 //! (`F_RS`: the fraction of the power leaving R diffusely that reaches S; by reciprocity the
 //! irradiance S gives R per unit radiosity). Its coefficient is the exact point-to-polygon
-//! kernel ([`point_to_polygon`], Lambert/Baum et al. 1989) averaged two ways, over four points
-//! of R toward the whole of S and, by reciprocity, over four points of S toward the whole of
-//! R, times a visibility fraction from `k x k` stratified shadow rays between the two
-//! (Wallace, Elmquist & Haines 1989). Close pairs (gap below the larger radius, where the
+//! kernel ([`point_to_polygon`], Lambert/Baum et al. 1989) averaged over four quadrature points
+//! of the smaller of the two toward the whole of the larger (through reciprocity when S is
+//! the smaller), so the link and its reverse are reciprocal to rounding, times a visibility
+//! fraction from `k x k` stratified shadow rays between the two (Wallace, Elmquist & Haines
+//! 1989). Close pairs (gap below the larger radius, where the
 //! kernel's log singularity at shared edges defeats point sampling) take the exact
 //! polygon-to-polygon kernel instead ([`polygon_to_polygon`]).
 //!
 //! The oracle's error of a link is the variation of the transfer over the two elements that
 //! one coefficient hides: `V max(spread_R, spread_S) + F_unoccluded min(V, 1 - V)`, where
-//! `spread_R` is the range of the point kernel over R's points, `spread_S` the range of
-//! R's kernel seen from S's points (scaled to F_RS), and the visibility term the part of a
+//! `spread_R` is the range of the point kernel toward S over R's quadrature points, centroid
+//! and corners, `spread_S` that of R's kernel seen from S's (scaled to F_RS), and the
+//! visibility term the part of a
 //! partly blocked transfer that a single fraction misplaces. It is the error of the
 //! irradiance at a point of R, per unit source radiosity, not only of R's average.
 
