@@ -23,7 +23,84 @@ use radiosity::solvers::SolverKind;
 /// Both tables; `quick` leaves out the 400-emitter-patch mesh and the finer settings.
 pub fn run(quick: bool) -> Result<()> {
     area_light(quick)?;
+    lit_wall()?;
     cornell(quick)
+}
+
+/// `data/scenes/lit_wall.json`: the reflected light of a point-lit wall on a black floor the
+/// light does not reach (configuration factors of a few percent), at 16 floor vertices of
+/// each solution against the path tracer (2^20 walks per point, its standard error printed),
+/// for the uniform default and the hierarchy at two seeds each.
+fn lit_wall() -> Result<()> {
+    let scene = radiosity::scene::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/scenes/lit_wall.json"),
+    )?;
+    println!(
+        "\n## Reflected light of a point-lit wall on a black floor, against the path tracer\n"
+    );
+    println!("| method | seed | unknowns | time (s) | max error | RMS error | reference std error (mean) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for method in ["montecarlo", "hierarchical"] {
+        for seed in [1, 2] {
+            let mut options = SolveOptions::default();
+            options.form_factor.seed = seed;
+            if method == "hierarchical" {
+                options.solver = SolverKind::Jacobi;
+                options.hierarchy = Some(HierarchyOptions::default());
+            }
+            let t = Instant::now();
+            let solved = pipeline::solve_scene(&scene, &options, &NoProgress)?;
+            let seconds = t.elapsed().as_secs_f64();
+            let mut seen = std::collections::HashSet::new();
+            let mut at: Vec<((DVec3, DVec3), f64)> = Vec::new();
+            for i in solved.mesh.surface_patches[0].clone() {
+                for &c in solved.mesh.patches[i as usize].corners() {
+                    let x = solved.mesh.vertices[c as usize];
+                    let inside = x.x > 1.01 && x.x < 4.99 && x.y > 0.01 && x.y < 3.99;
+                    if inside && seen.insert(c) {
+                        at.push(((x, DVec3::Z), solved.vertex_irradiance[c as usize][0]));
+                    }
+                }
+            }
+            let step = (at.len() / 16).max(1);
+            let at: Vec<_> = at.into_iter().step_by(step).take(16).collect();
+            let points: Vec<(DVec3, DVec3)> = at.iter().map(|a| a.0).collect();
+            let trace = radiosity::trace::TraceMesh::new(&solved.mesh);
+            let deltas: Vec<_> = radiosity::light::sources(&scene, &solved.mesh, &solved.emission)
+                .into_iter()
+                .filter(|s| !matches!(s, radiosity::light::Light::Emitters(_)))
+                .collect();
+            let reference = radiosity::reference::point_irradiance_reference_lit(
+                &solved.mesh,
+                &solved.reflectance,
+                &solved.emission,
+                &deltas,
+                &trace,
+                &points,
+                1 << 20,
+                9,
+                &|_| {},
+            )?;
+            let errors: Vec<f64> = at
+                .iter()
+                .zip(&reference)
+                .map(|(a, (r, _))| a.1 / r[0] - 1.0)
+                .collect();
+            let se = reference.iter().map(|(r, e)| e[0] / r[0]).sum::<f64>()
+                / reference.len().max(1) as f64;
+            let max = errors.iter().map(|e| e.abs()).fold(0.0, f64::max);
+            let rms =
+                (errors.iter().map(|e| e * e).sum::<f64>() / errors.len().max(1) as f64).sqrt();
+            println!(
+                "| {method} | {seed} | {} | {seconds:.2} | {:.2}% | {:.2}% | {:.2}% |",
+                solved.mesh.patches.len(),
+                100.0 * max,
+                100.0 * rms,
+                100.0 * se
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The Cornell box floor: the exported per-vertex irradiance, interpolated as a Gouraud viewer
