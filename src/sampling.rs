@@ -104,6 +104,31 @@ pub fn uniform_triangle(u: DVec2, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
     a * b0 + b * b1 + c * (1.0 - b0 - b1)
 }
 
+/// `k x k` jittered strata of the unit square paired through a random permutation: the pair
+/// `(u_s, u_perm[s])` for each stratum `s`, so both ends of a bundle of shadow rays are
+/// stratified (Wallace, Elmquist & Haines 1989). Draws the permutation, then per pair the
+/// two jitters of `u_s` and the two of `u_perm[s]`, in that order.
+pub fn paired_strata(k: usize, rng: &mut Pcg32) -> Vec<(DVec2, DVec2)> {
+    let n = k * k;
+    let mut perm: Vec<usize> = (0..n).collect();
+    for s in (1..n).rev() {
+        perm.swap(s, rng.below(s as u32 + 1) as usize);
+    }
+    let mut stratum = |s: usize| {
+        DVec2::new(
+            ((s % k) as f64 + rng.next_f64()) / k as f64,
+            ((s / k) as f64 + rng.next_f64()) / k as f64,
+        )
+    };
+    perm.iter()
+        .enumerate()
+        .map(|(s, &t)| {
+            let a = stratum(s);
+            (a, stratum(t))
+        })
+        .collect()
+}
+
 /// Points of a convex patch (planar, corners in order), the one point-on-patch sampler of the
 /// crate: the fan triangles `(c_0, c_k, c_k+1)` with their cumulative area fractions.
 ///

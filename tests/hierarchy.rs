@@ -175,38 +175,42 @@ fn bad_hierarchy_options_and_glazing_are_refused_before_any_work() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
 
-#[test]
-fn the_cli_writes_the_hierarchy_into_the_report() {
+/// `radiosity solve` of the lit floor, hierarchical at input edge 0.0625 with `extra`
+/// arguments; asserts success and returns the run's output and its report.
+fn solve_lit_floor(extra: &[&str]) -> (std::process::Output, serde_json::Value) {
     let dir = common::tempdir();
     let scene = scene_path("lit_floor.json");
     let out_dir = dir.path().join("out");
-    let out = common::run_solve(
-        &out_dir,
-        &[
-            scene.to_str().unwrap(),
-            "--formfactor",
-            "hierarchical",
-            "--link-tolerance",
-            "0.02",
-            "--max-edge",
-            "0.0625",
-        ],
-    );
+    let mut args = vec![
+        scene.to_str().unwrap(),
+        "--formfactor",
+        "hierarchical",
+        "--max-edge",
+        "0.0625",
+    ];
+    args.extend_from_slice(extra);
+    let out = common::run_solve(&out_dir, &args);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let report = serde_json::from_str(
+        &std::fs::read_to_string(out_dir.join("lit_floor.report.json")).unwrap(),
+    )
+    .unwrap();
+    (out, report)
+}
+
+#[test]
+fn the_cli_writes_the_hierarchy_into_the_report() {
+    let (out, report) = solve_lit_floor(&["--link-tolerance", "0.02"]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("hierarchy:"), "{stdout}");
     assert!(
         stdout.contains("solver: jacobi"),
         "the hierarchy's default solver: {stdout}"
     );
-    let report: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out_dir.join("lit_floor.report.json")).unwrap(),
-    )
-    .unwrap();
     let h = &report["hierarchy"];
     for key in [
         "elements",
@@ -226,36 +230,13 @@ fn the_cli_writes_the_hierarchy_into_the_report() {
 
 #[test]
 fn a_refinement_over_the_patch_budget_stops_with_a_warning_and_the_best_solution() {
-    let dir = common::tempdir();
-    let scene = scene_path("lit_floor.json");
-    let out_dir = dir.path().join("out");
     // 272 input patches; refinement wants about a thousand leaves.
-    let out = common::run_solve(
-        &out_dir,
-        &[
-            scene.to_str().unwrap(),
-            "--formfactor",
-            "hierarchical",
-            "--max-edge",
-            "0.0625",
-            "--max-patches",
-            "400",
-        ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (out, report) = solve_lit_floor(&["--max-patches", "400"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("warning: hierarchical refinement stopped by the patch budget of 400 leaves"),
         "{err}"
     );
-    let report: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out_dir.join("lit_floor.report.json")).unwrap(),
-    )
-    .unwrap();
     let leaves = report["hierarchy"]["leaves"].as_u64().unwrap();
     assert!(leaves <= 400 && leaves > 272, "{leaves} leaves");
     assert!(report["hierarchy"]["stopped_by"].is_string());

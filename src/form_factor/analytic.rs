@@ -38,7 +38,7 @@ use glam::{DVec2, DVec3};
 use meshing::Mesh;
 
 use super::{FormFactorMethod, RowEstimate};
-use crate::sampling::{PatchSampler, Pcg32};
+use crate::sampling::{paired_strata, PatchSampler, Pcg32};
 use crate::trace::TraceMesh;
 
 /// Newell's normal scaled by twice the polygon's area.
@@ -777,22 +777,13 @@ impl<'a> Analytic<'a> {
         let rays = k * k;
         let (s_lo, s_hi) = (PatchSampler::new(plo), PatchSampler::new(phi));
         // Strata on both ends, paired through a random permutation.
-        let mut perm: Vec<usize> = (0..rays).collect();
-        for s in (1..rays).rev() {
-            perm.swap(s, rng.below(s as u32 + 1) as usize);
-        }
-        let stratum = |s: usize, rng: &mut Pcg32| {
-            DVec2::new(
-                ((s % k) as f64 + rng.next_f64()) / k as f64,
-                ((s / k) as f64 + rng.next_f64()) / k as f64,
-            )
-        };
+        let pairs = paired_strata(k, &mut rng);
         let mut clear = 0usize;
         let (mut seen, mut passed) = (0.0, 0.0);
         let glass = self.trace.has_clear_glass();
-        for (s, &t) in perm.iter().enumerate() {
-            let p = s_lo.point(stratum(s, &mut rng));
-            let q = s_hi.point(stratum(t, &mut rng));
+        for &(u, w) in &pairs {
+            let p = s_lo.point(u);
+            let q = s_hi.point(w);
             if glass {
                 let (from, to) = if i == lo { (p, q) } else { (q, p) };
                 let g = self.trace.passage(from, i as u32, to, j as u32);

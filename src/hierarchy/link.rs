@@ -19,11 +19,11 @@
 //! partly blocked transfer that a single fraction misplaces. It is the error of the
 //! irradiance at a point of R, per unit source radiosity, not only of R's average.
 
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 
 use super::element::Elements;
 use crate::form_factor::analytic::{point_to_polygon, polygon_to_polygon};
-use crate::sampling::{PatchSampler, Pcg32};
+use crate::sampling::{paired_strata, PatchSampler, Pcg32};
 use crate::trace::TraceMesh;
 
 /// Links grouped by receiver element: `links[order[k]]` for `k` in
@@ -248,21 +248,12 @@ impl Oracle<'_> {
         let k = self.k.max(1);
         let rays = k * k;
         let (s_lo, s_hi) = (PatchSampler::new(plo), PatchSampler::new(phi));
-        let mut perm: Vec<usize> = (0..rays).collect();
-        for i in (1..rays).rev() {
-            perm.swap(i, rng.below(i as u32 + 1) as usize);
-        }
-        let stratum = |i: usize, rng: &mut Pcg32| {
-            DVec2::new(
-                ((i % k) as f64 + rng.next_f64()) / k as f64,
-                ((i / k) as f64 + rng.next_f64()) / k as f64,
-            )
-        };
         let mut clear = 0usize;
-        for (i, &j) in perm.iter().enumerate() {
-            let p = s_lo.point(stratum(i, &mut rng));
-            let q = s_hi.point(stratum(j, &mut rng));
-            if self.trace.visible(p, root_lo, q, root_hi) {
+        for (u, w) in paired_strata(k, &mut rng) {
+            if self
+                .trace
+                .visible(s_lo.point(u), root_lo, s_hi.point(w), root_hi)
+            {
                 clear += 1;
             }
         }
